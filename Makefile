@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.quakerail-installed
 
-.PHONY: env fmus test run bench clean
+.PHONY: env fmus test run bench validate clean
 
 env: $(STAMP)
 
@@ -24,6 +24,12 @@ test: fmus
 ## run: build the FMUs and run the default scenario into a new runs/<date-time>/ folder
 run: fmus
 	$(BIN)/orchestrator run cosim.toml --out runs/$$(date +%Y%m%d-%H%M%S)
+
+## validate: write the validation report against the paper into a new validation/<date-time>/ folder
+## (adds the Table 6 comparison when RECORDS names a records folder, by default ../shared/records if present)
+RECORDS ?= $(wildcard ../shared/records)
+validate: fmus
+	$(BIN)/orchestrator validate --out validation/$$(date +%Y%m%d-%H%M%S) $(if $(RECORDS),--records $(RECORDS))
 
 ## bench: print the benchmarks' figures
 bench: fmus

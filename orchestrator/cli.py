@@ -1,4 +1,4 @@
-"""Command line: ``orchestrator build | run | inspect``."""
+"""Command line: ``orchestrator build | run | ida | validate | inspect``."""
 from __future__ import annotations
 
 import argparse
@@ -58,6 +58,23 @@ def _ida(args: argparse.Namespace) -> int:
     print((study.output / "table6.md").read_text())
     print(f"{result.submitted} runs computed; results in {study.output}")
     return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    import datetime
+
+    from orchestrator.validation.report import SECTIONS, ReportExistsError, validate
+
+    out = args.out or Path("validation") / datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    only = tuple(args.only) if args.only else SECTIONS
+    try:
+        report, passed = validate(out, records=args.records, quick=args.quick, only=only, force=args.force,
+                                  workers=args.workers)
+    except (ReportExistsError, FileNotFoundError, ValueError) as exc:
+        print(f"orchestrator validate: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    print(f"report: {report} ({'every check passes' if passed else 'some checks FAIL'})")
+    return 0 if passed else 1
 
 
 def _inspect(args: argparse.Namespace) -> int:
@@ -123,6 +140,16 @@ def make_parser() -> argparse.ArgumentParser:
     ida.add_argument("--workers", type=int, default=None, help="local workers (default: study or all cores)")
     ida.add_argument("--quiet", action="store_true", help="no progress bar")
     ida.set_defaults(func=_ida)
+    val = sub.add_parser("validate", help="validate against the paper and closed forms; write a markdown report")
+    val.add_argument("--out", type=Path, default=None, help="report folder (default: validation/<date-time>)")
+    val.add_argument("--records", type=Path, default=None,
+                     help="folder of the paper's Table 4 records (e.g. ../shared/records): adds the Table 6 comparison")
+    val.add_argument("--quick", action="store_true", help="shorter studies (fewer steps, coarser searches)")
+    val.add_argument("--only", nargs="+", default=None, metavar="SECTION",
+                     help="run only these sections: closed_form bridge sine convergence table6")
+    val.add_argument("--workers", type=int, default=None, help="IDA workers for table6 (default: all cores)")
+    val.add_argument("--force", action="store_true", help="replace an existing report folder written by validate")
+    val.set_defaults(func=_validate)
     inspect = sub.add_parser("inspect", help="show an FMU (fmpy's view) and check it against its role's interface")
     inspect.add_argument("fmu")
     inspect.set_defaults(func=_inspect)

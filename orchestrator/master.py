@@ -327,6 +327,8 @@ def summarise(master: Master, history: HistoryRecorder, recorder: CriteriaRecord
         "max_derailment_coefficient": float(peak[QP].max()),
         "max_unloading_rate": float(peak[UNLOADING].max()),
         "max_axle_lateral_force_N": float(peak[AXLE, :len(WHEELSETS)].max()),
+        "max_wheel_load_N": float(recorder.fz_max.max()),
+        "min_wheel_load_N": float(np.min(recorder.p0 * (1.0 - peak[UNLOADING]))),
         "pga_lateral_g": float(recorder.pga[0] / G),
         "pga_vertical_g": float(recorder.pga[1] / G),
         "pda_lateral_g": float(recorder.pda[0] / G),
@@ -338,7 +340,8 @@ def summarise(master: Master, history: HistoryRecorder, recorder: CriteriaRecord
                    "unloading_rate": cfg.criteria.unloading_rate_limit, "axle_lateral_force_N": recorder.axle_limit},
         "exceedances": recorder.exceedances(),
         "per_wheel": {"uplift_m": per_wheel(UPLIFT), "lateral_displacement_m": per_wheel(LATERAL),
-                      "derailment_coefficient": per_wheel(QP), "unloading_rate": per_wheel(UNLOADING)},
+                      "derailment_coefficient": per_wheel(QP), "unloading_rate": per_wheel(UNLOADING),
+                   "max_wheel_load_N": {wheel_label(w): float(f) for w, f in enumerate(recorder.fz_max)}},
         "static_wheel_loads_N": {wheel_label(w): float(p) for w, p in enumerate(recorder.p0)},
         "ground_motion": None if master.ground is None else
         {"name": master.ground.name, "duration_s": master.ground.duration, "dt_s": master.ground.dt},

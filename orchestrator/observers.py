@@ -26,12 +26,13 @@ UPLIFT, LATERAL, QP, UNLOADING, AXLE = range(5)
 
 @numba.njit(cache=True)
 def update_criteria(values, fx_i, fy_i, fz_i, uplift_i, dy_i, deck_ay_i, deck_az_i, ground_i, p0, limits,
-                    peak, peak_time, first_time, first_where, pda, pga, verdict_mask, pda_before, t):
+                    peak, peak_time, first_time, first_where, pda, pga, verdict_mask, pda_before, fz_max, t):
     """Update the per-wheel peaks (peak[criterion, wheel]) and first exceedance times.
 
     Wheel criteria use wheel index 0..7; the axle force uses wheelset index 0..3. ``pda_before``
     follows ``pda`` until a verdict criterion (``verdict_mask``) is first exceeded: the deck
     shaking that led to the derailment, without the impacts of a car already off its rails.
+    ``fz_max[w]`` is the largest wheel load of each wheel at any step (impacts included).
     Returns the index of the first non-finite input value found, or -1."""
     for w in range(fz_i.shape[0]):
         fz = values[fz_i[w]]
@@ -39,6 +40,8 @@ def update_criteria(values, fx_i, fy_i, fz_i, uplift_i, dy_i, deck_ay_i, deck_az
         if not (math.isfinite(fz) and math.isfinite(fy) and math.isfinite(values[uplift_i[w]])
                 and math.isfinite(values[dy_i[w]]) and math.isfinite(values[fx_i[w]])):
             return w
+        if fz > fz_max[w]:
+            fz_max[w] = fz
         measures = (values[uplift_i[w]], abs(values[dy_i[w]]),
                     abs(fy) / fz if fz >= 0.05 * p0[w] else 0.0,
                     (p0[w] - fz) / p0[w])
@@ -121,12 +124,13 @@ class CriteriaRecorder:
         self.pda_before = np.zeros(2)
         self.verdict_mask = np.array([name in criteria.verdict for name in CRITERIA_NAMES])
         self.pga = np.zeros(2)
+        self.fz_max = np.zeros(N_WHEELS)
 
     def update(self, values: np.ndarray, t: float) -> int:
         return update_criteria(values, self.fx_i, self.fy_i, self.fz_i, self.uplift_i, self.dy_i, self.deck_ay_i,
                                self.deck_az_i, self.ground_i, self.p0, self.limits, self.peak, self.peak_time,
                                self.first_time, self.first_where, self.pda, self.pga, self.verdict_mask,
-                               self.pda_before, t)
+                               self.pda_before, self.fz_max, t)
 
     def verdict(self) -> Verdict:
         hits = [(self.first_time[c], name) for c, name in enumerate(CRITERIA_NAMES)
