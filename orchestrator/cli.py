@@ -22,13 +22,13 @@ def _run(args: argparse.Namespace) -> int:
     from orchestrator.config import ConfigError
     from orchestrator.fmi import FmuError
     from orchestrator.ground_motion import GroundMotionError
-    from orchestrator.run import OutputExistsError, run_scenario, summary_table
+    from orchestrator.run import OutputError, run_scenario, summary_table
     from orchestrator.system import InterfaceError
 
     try:
         summary, out_dir = run_scenario(args.scenario, out_dir=args.out, stop_time=args.stop_time, force=args.force,
                                         progress=not args.quiet)
-    except (ConfigError, GroundMotionError, InterfaceError, OutputExistsError, FmuError, FileNotFoundError) as exc:
+    except (ConfigError, GroundMotionError, InterfaceError, OutputError, FmuError, FileNotFoundError) as exc:
         print(f"orchestrator run: error: {exc}", file=sys.stderr)
         return EXIT_INPUT_ERROR
     print(summary_table(summary))

@@ -1,20 +1,149 @@
 """The single-run API: a scenario file in, a run directory with summary, time history and plots out.
 
-Campaigns (IDA) call :func:`run_scenario`; the CLI's ``orchestrator run`` is a thin wrapper.
+Campaigns (IDA) call :func:`run_config`; the CLI's ``orchestrator run`` is a thin wrapper.
+
+The run owns its output folder before any FMU is loaded: it creates the folder exclusively (or,
+with ``force``, takes a lock beside a folder that an earlier quakerail run wrote) and writes a
+marker into it, so an unwritable or foreign folder is refused before any work. Results are
+written into a staging folder beside it and swapped in only when complete: with ``force`` the old
+results are replaced only once the new run has written its own. ``force`` never deletes a folder
+that quakerail did not write (no marker) or one that holds the scenario or any of its inputs.
 """
 from __future__ import annotations
 
+import json
+import os
 import shutil
+import socket
 import tempfile
+import time
 from pathlib import Path
 
 from orchestrator.config import CosimConfig, load_config
 from orchestrator.master import Master, summarise
 from orchestrator.reports import plot_run, summary_table, write_csv, write_summary
 
+RUN_MARKER = ".quakerail-run"
 
-class OutputExistsError(FileExistsError):
+
+class OutputError(OSError):
+    """The run directory cannot be used (exists, foreign, locked, holds inputs, unwritable)."""
+
+
+class OutputExistsError(OutputError, FileExistsError):
     """The run directory exists already; results are never overwritten without force."""
+
+
+def _inputs(config: CosimConfig) -> list[Path]:
+    """Every file the scenario reads: the scenario itself, the FMUs, record files."""
+    files = [config.path] + [u.fmu for u in config.units.values()]
+    gm = config.ground_motion
+    for table in (getattr(gm, "at2", None) or {}, getattr(gm, "record", None) or {}):
+        files += [v for v in table.values() if isinstance(v, Path)]
+    return [Path(f).resolve() for f in files]
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` still runs (a killed process not yet reaped, a zombie, does not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        return stat[stat.rindex(")") + 2] not in "ZX"
+    except (OSError, ValueError, IndexError):
+        return True
+
+
+class RunFolder:
+    """The claim of one run on its output folder: lock, marker, staged swap, release."""
+
+    def __init__(self, out_dir: Path, config: CosimConfig, force: bool):
+        self.out_dir = Path(out_dir).absolute()
+        self.lock = self.out_dir.with_name(f".{self.out_dir.name}.lock")
+        self.created = False
+        self.locked = False
+        out = self.out_dir.resolve()
+        for f in _inputs(config):
+            if f == out or out in f.parents:
+                raise OutputError(f"{self.out_dir}: holds an input of this run ({f}); choose another --out")
+        if self.out_dir.exists() and not self.out_dir.is_dir():
+            raise OutputError(f"{self.out_dir}: exists and is not a folder; refusing to replace it")
+        try:
+            if not self.out_dir.parent.is_dir():
+                self.out_dir.parent.mkdir(parents=True)
+        except OSError as exc:
+            raise OutputError(f"{self.out_dir}: cannot write the run directory: {exc.strerror or exc}") from None
+        try:
+            self._take_lock()
+            if self.out_dir.exists():
+                if not force:
+                    raise OutputExistsError(f"{self.out_dir}: run directory exists; choose another --out or pass --force")
+                if not (self.out_dir / RUN_MARKER).is_file():
+                    raise OutputError(f"{self.out_dir}: exists and was not written by a quakerail run (no {RUN_MARKER}); "
+                                      "refusing to replace it, even with --force")
+            else:
+                try:
+                    os.mkdir(self.out_dir)  # exclusive: a concurrent run creating it first makes this fail
+                except FileExistsError:
+                    raise OutputExistsError(f"{self.out_dir}: created by another run meanwhile; "
+                                            "choose another --out") from None
+                self.created = True
+                self._write_marker("running")
+        except OutputError:
+            self.release(failed=True)
+            raise
+        except OSError as exc:
+            self.release(failed=True)
+            raise OutputError(f"{self.out_dir}: cannot write the run directory: {exc.strerror or exc}") from None
+
+    def _take_lock(self) -> None:
+        for _ in range(2):
+            try:
+                fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                try:
+                    holder = json.loads(self.lock.read_text())
+                    pid, host = int(holder["pid"]), holder.get("host")
+                except (OSError, ValueError, KeyError, TypeError):
+                    pid, host = None, None
+                if pid is not None and host == socket.gethostname() and not _pid_alive(pid):
+                    self.lock.unlink(missing_ok=True)  # stale: its run died; ours to take
+                    continue
+                raise OutputError(f"{self.out_dir}: held by another live run ({self.lock}: pid {pid} on {host}); "
+                                  "wait for it or choose another --out") from None
+            with os.fdopen(fd, "w") as f:
+                json.dump({"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()}, f)
+            self.locked = True
+            return
+        raise OutputError(f"{self.out_dir}: could not take the lock {self.lock}")
+
+    def _write_marker(self, status: str, folder: Path | None = None) -> None:
+        (folder or self.out_dir).joinpath(RUN_MARKER).write_text(
+            json.dumps({"written_by": "quakerail orchestrator", "status": status, "pid": os.getpid()}) + "\n")
+
+    def staging(self) -> Path:
+        return Path(tempfile.mkdtemp(prefix=f".{self.out_dir.name}.", dir=self.out_dir.parent))
+
+    def publish(self, staging: Path) -> None:
+        """Swap the complete results in: the old folder goes only after the new one is written."""
+        self._write_marker("complete", staging)
+        trash = self.out_dir.with_name(f".{self.out_dir.name}.old.{os.getpid()}")
+        self.out_dir.rename(trash)
+        staging.rename(self.out_dir)
+        shutil.rmtree(trash, ignore_errors=True)
+        self.created = False
+
+    def release(self, failed: bool = False) -> None:
+        if failed and self.created:  # the empty folder we claimed (marker only): ours to remove
+            shutil.rmtree(self.out_dir, ignore_errors=True)
+            self.created = False
+        if self.locked:
+            self.lock.unlink(missing_ok=True)
+            self.locked = False
 
 
 def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: float | None = None,
@@ -22,32 +151,34 @@ def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: floa
                ground=None) -> tuple[dict, Path]:
     """Run one scenario into ``out_dir`` (default: the scenario's [output].directory).
 
-    ``ground`` (a GroundMotion) replaces the scenario's record. The run directory appears only
-    when the run is over, complete (a diverged run writes what it recorded, with its status)."""
+    ``ground`` (a GroundMotion) replaces the scenario's record. The folder is claimed before any
+    FMU is loaded; the results appear in it only when the run is over (a diverged run writes what
+    it recorded, with its status)."""
     out_dir = Path(out_dir) if out_dir is not None else config.output_directory
-    if out_dir.exists() and not force:
-        raise OutputExistsError(f"{out_dir}: run directory exists; choose another --out or pass --force")
-    master = Master(config, stop_time=stop_time, ground=ground)  # every input error is raised here, before any file
+    claim = RunFolder(out_dir, config, force)
+    ok = False
     try:
-        history, recorder, info = master.run(progress=progress)
-        summary = summarise(master, history, recorder, info)
+        master = Master(config, stop_time=stop_time, ground=ground)
+        try:
+            history, recorder, info = master.run(progress=progress)
+            summary = summarise(master, history, recorder, info)
+        finally:
+            master.close()
+        staging = claim.staging()
+        try:
+            summary["output_directory"] = str(claim.out_dir.resolve())
+            write_csv(staging / "timeseries.csv", history)
+            if config.plots if plots is None else plots:
+                summary["plots"] = [p.name for p in plot_run(staging, history, summary)]
+            write_summary(staging / "summary.json", summary)
+            claim.publish(staging)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+        ok = True
     finally:
-        master.close()
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        summary["output_directory"] = str(out_dir.resolve())
-        write_csv(staging / "timeseries.csv", history)
-        if config.plots if plots is None else plots:
-            summary["plots"] = [p.name for p in plot_run(staging, history, summary)]
-        write_summary(staging / "summary.json", summary)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)  # only reached with force
-        staging.rename(out_dir)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    return summary, out_dir
+        claim.release(failed=not ok)
+    return summary, claim.out_dir
 
 
 def run_scenario(path: Path | str, out_dir: Path | None = None, stop_time: float | None = None,
@@ -55,4 +186,4 @@ def run_scenario(path: Path | str, out_dir: Path | None = None, stop_time: float
     return run_config(load_config(path), out_dir, stop_time, force, progress)
 
 
-__all__ = ["run_config", "run_scenario", "summary_table", "OutputExistsError"]
+__all__ = ["run_config", "run_scenario", "summary_table", "OutputError", "OutputExistsError", "RUN_MARKER"]
