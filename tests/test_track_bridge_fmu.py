@@ -95,12 +95,14 @@ def test_ground_fmu_rail_deflection_and_zero_deck(fmus):
 def test_bridge_fmu_static_start_and_monitor(fmus):
     """The paper's bridge FMU: static_start puts the deck at its static deflection under the input
     load (PL^3/48EI + pier shortening, -0.296 mm for 100 kN at midspan of span 16, within 3 %) and
-    the first steps keep it there (rest, no drop); the monitor point reads the same midspan."""
+    the first steps keep it there (rest, no drop); the monitor point reads the same midspan; the
+    published span bending is the paper's 5.205 Hz (Jin et al. 2016, Fig. 8) within 1 % (measured
+    by free vibration in test_bridge_calibration.py)."""
     unit = FmuUnit(fmus["track_bridge"])
     try:
         inputs = static_load_inputs(15.5 * 32.0, 5.0e4)
         unit.initialize(0.0, inputs=inputs)
-        names = ["ws1.deck_z", "monitor.z", "ws1.L.rail_z", "design.f_first_vertical", "design.n_modes"]
+        names = ["ws1.deck_z", "monitor.z", "ws1.L.rail_z", "design.f_span_vertical", "design.n_modes"]
         refs = unit.refs(names)
         out0 = unit.get(refs, np.zeros(len(names)))
         expected = -(1e5 * 32.0 ** 3 / (48 * 35.5e9 * 6.58) + 5e4 * 20.0 / (30e9 * 8.8))

@@ -51,9 +51,12 @@ def wheel_inputs(x1: float, fz_per_rail: float, ay: float = 0.0, az: float = 0.0
 
 # -- modes -----------------------------------------------------------------------------------------
 def test_modes_of_the_paper_bridge(paper):
-    """Reference: Jin et al. 2016, section 2.3, Figs. 7-8: first lateral 3.465 Hz, first vertical
-    5.205 Hz. The girder mass is tuned for the vertical one (within 1 %); the lateral one is not
-    tuned and must come within 10 %."""
+    """Reference: Jin et al. 2016, section 2.3, Figs. 7-8: fundamental lateral 3.465 Hz, fundamental
+    vertical 5.205 Hz. The girder mass is calibrated on the span's vertical bending as its midspan
+    sees it (largest peak of the midspan frequency response, span 16): within 1 %. The lateral is
+    not calibrated: the midspan lateral response to a uniform ground acceleration and the lowest
+    lateral mode must come within 3 % (issue 9). The lowest girder-vertical mode is a cluster
+    member below the span bending (bearing offset couples it with the piers' sway)."""
     print("\nfirst ten modes of the paper's bridge:")
     for i, mode in enumerate(paper.modes[:10], start=1):
         print(f"  {i:2d}  {mode.frequency:8.3f} Hz  {mode.kind}")
@@ -64,10 +67,29 @@ def test_modes_of_the_paper_bridge(paper):
         if kind not in seen:
             seen.add(kind)
             print(f"  {i:3d}  {mode.frequency:8.3f} Hz  {mode.kind}")
-    f_v = paper.first_frequency("girder vertical")
-    f_l = paper.first_frequency("girder lateral")
-    assert f_v == pytest.approx(PAPER_F_VERTICAL, rel=0.01)
-    assert f_l == pytest.approx(PAPER_F_LATERAL, rel=0.10)
+    f = paper.span_frequencies(16)
+    print(f"midspan of span 16: vertical {f.vertical_midspan:.3f} Hz, lateral {f.lateral_midspan:.3f} Hz")
+    assert f.vertical_midspan == pytest.approx(PAPER_F_VERTICAL, rel=0.01)
+    assert f.lateral_midspan == pytest.approx(PAPER_F_LATERAL, rel=0.03)
+    assert f.lowest_lateral == pytest.approx(PAPER_F_LATERAL, rel=0.03)
+    assert f.lowest_vertical == paper.first_frequency("girder vertical") < f.vertical_midspan
+
+
+def test_midspan_peak_of_one_span_is_the_ideal_beam():
+    """Reference: Euler-Bernoulli simply supported beam, f1 = (pi / 2 L^2) sqrt(EI / mu): one 32 m
+    span on rigid abutments without bearing offset has a single vertical mode near it, so the
+    midspan frequency-response peak (fem.frf_peak, what the tuning targets) must be that mode
+    (within 0.1 %: 2 % damping shifts a peak by zeta^2)."""
+    import dataclasses
+
+    from subsystems.track_bridge import fem
+    from subsystems.track_bridge.parameters import load_design
+
+    p = dataclasses.replace(load_design(PAPER).bridge, n_spans=1.0, bearing_offset=0.0, monitor_span=1.0)
+    bridge = fem.assemble(p)
+    f = fem.span_frequencies(bridge, fem.modal_basis(bridge), 1)
+    exact = np.pi / (2 * p.span ** 2) * np.sqrt(p.E_girder * p.girder_I_vertical / p.girder_mass_per_length)
+    assert f.vertical_midspan == pytest.approx(exact, rel=1e-3)
 
 
 def test_ideal_span_frequency_from_the_fem():

@@ -355,16 +355,106 @@ def first_mode_of_kind(fem: BridgeFem, kind: str, count: int = 120) -> tuple[int
     raise RuntimeError(f"no '{kind}' mode among the lowest {freqs.size}")
 
 
-def tune_girder_mass(p: BridgeParameters, target_hz: float, rtol: float = 1e-5) -> float:
-    """Girder mass per length that puts the first vertical bending mode of the FULL model (piers,
-    bearing links, longitudinal coupling) at ``target_hz``. The girder frequency scales nearly as
-    mu^-1/2, so a few secant-like updates converge."""
+# -- what a span's midspan sees: frequency-response peaks -----------------------------------------
+def midspan_rows(fem: BridgeFem, phi: np.ndarray, span: int) -> np.ndarray:
+    """(3, n_modes): deck lateral, vertical and torsion at the midspan of ``span`` (1-based) as
+    linear forms of the modal coordinates."""
+    p = fem.params
+    if not 1 <= span <= fem.mesh.n_spans:
+        raise ValueError(f"span must be 1..{fem.mesh.n_spans}, got {span}")
+    return deck_rows(element_table(fem, phi), (span - 0.5) * p.span, p.span, fem.mesh.ne_span)
+
+
+def frf_peak(omega2: np.ndarray, damping: np.ndarray, response: np.ndarray, load: np.ndarray,
+             f_lo: float = 0.5, f_hi: float = 30.0) -> float:
+    """Frequency (Hz) of the largest peak of |H(f)| on [f_lo, f_hi], where
+    H(w) = sum_i response_i load_i / (w_i^2 - w^2 + i w c_i) is the displacement response of a
+    modal model (mass-normalised modes, modal damping c_i = 2 zeta_i w_i) to a unit harmonic load.
+
+    The Fourier transform of the free vibration after a short impulse is this H (times the impulse),
+    so its peak is the largest spectral peak a long enough record of that free vibration shows.
+    With the midspan vertical row as both ``response`` and ``load`` (an impulse at midspan) it is
+    the span's bending frequency as an accelerometer at midspan sees it; with the midspan lateral
+    row as ``response`` and ``load = gamma_lateral``, the peak of the midspan lateral free vibration
+    after a uniform lateral ground pulse."""
+    from scipy.optimize import minimize_scalar
+
+    weight = np.asarray(response) * np.asarray(load)
+
+    def magnitude(f: float | np.ndarray) -> np.ndarray:
+        w = 2.0 * np.pi * np.atleast_1d(f)
+        den = omega2[None, :] - w[:, None] ** 2 + 1j * w[:, None] * damping[None, :]
+        return np.abs((weight[None, :] / den).sum(axis=1))
+
+    df = 0.005
+    grid = np.arange(f_lo, f_hi + df, df)
+    mag = np.concatenate([magnitude(chunk) for chunk in np.array_split(grid, max(1, grid.size // 500))])
+    i = int(np.argmax(mag))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    best = minimize_scalar(lambda f: -magnitude(f)[0], bounds=(lo, hi), method="bounded",
+                           options={"xatol": 1e-6})
+    return float(best.x)
+
+
+@dataclass(frozen=True)
+class SpanFrequencies:
+    """The frequencies (Hz) of a design that matter to a car and to a comparison with Jin et al.
+    (2016), Figs. 7-8: what the midspan of one span shows in free vibration, and the lowest mode
+    of each kind (one member of each 30-span cluster)."""
+
+    span: int                 # 1-based span whose midspan is measured
+    vertical_midspan: float   # largest peak of the midspan vertical free vibration (span bending)
+    lateral_midspan: float    # largest peak of the midspan lateral free vibration after a uniform lateral ground pulse
+    lowest_vertical: float    # lowest mode classified 'girder vertical'
+    lowest_lateral: float     # lowest mode classified 'girder lateral'
+
+
+def span_frequencies(fem: BridgeFem, basis: ModalBasis, span: int | None = None) -> SpanFrequencies:
+    span = int(fem.params.monitor_span if span is None else span)
+    rows = midspan_rows(fem, basis.phi, span)
+    f_v = frf_peak(basis.omega2, basis.damping, rows[1], rows[1])
+    f_l = frf_peak(basis.omega2, basis.damping, rows[0], basis.gamma_lateral)
+    lowest = {}
+    for i, f in enumerate(basis.frequencies):
+        kind = classify_mode(fem, basis.phi[:, i])
+        for name in ("girder vertical", "girder lateral"):
+            if name not in lowest and kind.startswith(name):
+                lowest[name] = float(f)
+        if len(lowest) == 2:
+            break
+    return SpanFrequencies(span, f_v, f_l, lowest.get("girder vertical", float("nan")),
+                           lowest.get("girder lateral", float("nan")))
+
+
+#: what tune_girder_mass puts at the target frequency
+TUNING_TARGETS = ("span", "lowest")
+
+
+def tuned_frequency(p: BridgeParameters, target: str = "span") -> float:
+    """The frequency tune_girder_mass tunes: ``"span"`` the span's bending as its midspan sees it
+    (largest peak of the midspan vertical free vibration of the design's monitor span, see
+    frf_peak); ``"lowest"`` the lowest mode classified girder-vertical (one member of the 30-span
+    cluster, coupled with the piers' sway through the bearing offset: the calibration before
+    issue 9, kept in designs/jin2016_lowest_mode.toml)."""
+    if target not in TUNING_TARGETS:
+        raise ValueError(f"tuning target must be one of {TUNING_TARGETS}, got {target!r}")
+    bridge = assemble(p)
+    if target == "lowest":
+        return first_mode_of_kind(bridge, "girder vertical")[1]
+    basis = modal_basis(bridge)
+    rows = midspan_rows(bridge, basis.phi, int(p.monitor_span))
+    return frf_peak(basis.omega2, basis.damping, rows[1], rows[1])
+
+
+def tune_girder_mass(p: BridgeParameters, target_hz: float, target: str = "span", rtol: float = 1e-5) -> float:
+    """Girder mass per length that puts the ``target`` frequency (see tuned_frequency) of the FULL
+    model (piers, bearing links, longitudinal coupling, the design's damping) at ``target_hz``.
+    The girder frequency scales nearly as mu^-1/2, so a few secant-like updates converge."""
     import dataclasses
 
     mu = p.girder_mass_per_length
     for _ in range(20):
-        trial = dataclasses.replace(p, girder_mass_per_length=mu)
-        _, f = first_mode_of_kind(assemble(trial), "girder vertical")
+        f = tuned_frequency(dataclasses.replace(p, girder_mass_per_length=mu), target)
         if abs(f / target_hz - 1.0) < rtol:
             return mu
         mu *= (f / target_hz) ** 2

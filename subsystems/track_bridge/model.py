@@ -51,6 +51,20 @@ class TrackBridgeModel:
                 return mode.frequency
         return float("nan")
 
+    def span_frequencies(self, span: int | None = None) -> fem.SpanFrequencies | None:
+        """What the midspan of ``span`` (default: the design's monitor span) shows in free
+        vibration (the largest peaks of its vertical response to a midspan impulse and of its
+        lateral response to a uniform lateral ground pulse, with this model's modes and damping),
+        and the lowest girder-vertical and girder-lateral modes. None for plain track."""
+        p = self.design.bridge
+        if p is None:
+            return None
+        span = int(p.monitor_span if span is None else span)
+        rows = self.monitor_rows(span)
+        return fem.SpanFrequencies(span, fem.frf_peak(self.omega2, self.damping, rows[1], rows[1]),
+                                   fem.frf_peak(self.omega2, self.damping, rows[0], self.gamma_y),
+                                   self.first_frequency("girder vertical"), self.first_frequency("girder lateral"))
+
     def kernel_args(self) -> tuple:
         return (self.omega2, self.damping, self.gamma_y, self.gamma_z, self.table, self.element_length,
                 self.bridge_length, self.rail, self.hr, self.br)

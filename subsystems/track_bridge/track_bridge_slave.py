@@ -35,12 +35,15 @@ MONITOR_OUTPUTS = (
 def design_summary(model: TrackBridgeModel) -> dict[str, float]:
     """Key numbers of a design, published as calculated parameters."""
     p = model.design.bridge
+    f = model.span_frequencies()
     return {
         "design.n_spans": 0.0 if p is None else p.n_spans,
         "design.span": 0.0 if p is None else p.span,
         "design.pier_height": 0.0 if p is None else p.pier_height,
-        "design.f_first_vertical": 0.0 if p is None else model.first_frequency("girder vertical"),
-        "design.f_first_lateral": 0.0 if p is None else model.first_frequency("girder lateral"),
+        "design.f_span_vertical": 0.0 if f is None else f.vertical_midspan,
+        "design.f_span_lateral": 0.0 if f is None else f.lateral_midspan,
+        "design.f_first_vertical": 0.0 if f is None else f.lowest_vertical,
+        "design.f_first_lateral": 0.0 if f is None else f.lowest_lateral,
         "design.n_modes": float(model.n_modes),
         "design.K_rail_vertical": float(model.rail[2]),
         "design.K_rail_lateral": float(model.rail[5]),
@@ -52,8 +55,15 @@ _SUMMARY_DOCS = {
     "design.n_spans": ("1", "number of spans of the bridge (0: plain track on rigid ground)"),
     "design.span": ("m", "span length"),
     "design.pier_height": ("m", "pier height"),
-    "design.f_first_vertical": ("Hz", "computed frequency of the first vertical bending mode"),
-    "design.f_first_lateral": ("Hz", "computed frequency of the first lateral mode"),
+    "design.f_span_vertical": ("Hz", "span vertical bending as the midspan of span monitor_span sees it: largest "
+                               "peak of its vertical free vibration after a midspan impulse (computed from the "
+                               "modes and damping of this FMU)"),
+    "design.f_span_lateral": ("Hz", "largest peak of the lateral free vibration of the midspan of span monitor_span "
+                              "after a uniform lateral ground pulse (computed from the modes and damping of this FMU)"),
+    "design.f_first_vertical": ("Hz", "lowest mode whose kinetic energy is mostly girder vertical motion (one member "
+                                "of the spans' cluster, coupled with pier sway through the bearing offset)"),
+    "design.f_first_lateral": ("Hz", "lowest mode whose kinetic energy is mostly girder lateral motion (girders "
+                               "swaying on the piers)"),
     "design.n_modes": ("1", "bridge modes kept in the modal reduction"),
     "design.K_rail_vertical": ("N/m", "modal stiffness 2k/beta of the vertical moving rail mode"),
     "design.K_rail_lateral": ("N/m", "modal stiffness 2k/beta of the lateral moving rail mode"),
@@ -68,11 +78,15 @@ def describe(design: Design, model: TrackBridgeModel) -> str:
         return (f"{design.title}: moving vertical and lateral rail modes under the 8 wheels (Jin et al. 2016, "
                 f"eqs 6-13) on pads resting on rigid ground; K_rv = {model.rail[2]:.4g} N/m, "
                 f"K_rh = {model.rail[5]:.4g} N/m; Zhai's explicit method")
-    return (f"{design.title}. {int(p.n_spans)} spans x {p.span:g} m, piers {p.pier_height:g} m; first vertical "
-            f"bending {model.first_frequency('girder vertical'):.3f} Hz, first lateral "
-            f"{model.first_frequency('girder lateral'):.3f} Hz; 3-D beam FEM ({model.n_dof} DOF after bearing "
-            f"constraints) reduced to {model.n_modes} modes below {p.modal_cutoff:g} Hz; moving rail modes under "
-            f"the 8 wheels (Jin et al. 2016, eqs 6-18); Zhai's explicit method")
+    f = model.span_frequencies()
+    return (f"{design.title}. {int(p.n_spans)} spans x {p.span:g} m, piers {p.pier_height:g} m, girder "
+            f"{p.girder_mass_per_length / 1000:.2f} t/m. Midspan of span {f.span} in free vibration: vertical "
+            f"(span bending) {f.vertical_midspan:.3f} Hz, lateral after a uniform ground pulse "
+            f"{f.lateral_midspan:.3f} Hz; lowest modes: girder vertical {f.lowest_vertical:.3f} Hz, girder lateral "
+            f"{f.lowest_lateral:.3f} Hz. 3-D beam FEM "
+            f"({model.n_dof} DOF after bearing constraints) reduced to {model.n_modes} modes below "
+            f"{p.modal_cutoff:g} Hz; moving rail modes under the 8 wheels (Jin et al. 2016, eqs 6-18); "
+            f"Zhai's explicit method")
 
 
 def fmu_variables(design: Design, model: TrackBridgeModel) -> list[fmu.FmuVariable]:
