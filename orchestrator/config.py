@@ -49,10 +49,12 @@ UNIT = {
     "parameters": Key((dict,), {}, doc="parameter overrides, name = value"),
 }
 GROUND = {
-    "source": Key((str,), "synthetic", choices=("synthetic", "at2", "sine", "none")),
+    "source": Key((str,), "synthetic", choices=("synthetic", "record", "at2", "sine", "none"),
+                  doc="record: component files in PEER AT2 or two-column text form ([ground_motion.record])"),
     "components": Key((str,), "L+V", choices=("L", "L+V")),
     "pga_lateral_g": Key((float, int), None, positive=True, doc="scale so that the lateral PGA is this (g)"),
     "synthetic": Key((dict,), {}),
+    "record": Key((dict,), {}),
     "at2": Key((dict,), {}),
     "sine": Key((dict,), {}),
 }
@@ -66,6 +68,12 @@ SYNTHETIC = {
 AT2 = {
     "lateral": Key((str,), required=True),
     "vertical": Key((str,), None),
+}
+RECORD = {
+    "lateral": Key((str,), required=True, doc="lateral component file"),
+    "vertical": Key((str,), None, doc="vertical component file (optional)"),
+    "format": Key((str,), "auto", choices=("auto", "at2", "two-column"),
+                  doc="auto: detected from the content (AT2 header or two numeric columns)"),
 }
 SINE = {
     "case": Key((int,), None, choices=(1, 2, 3), doc="Table 5 case of the paper"),
@@ -134,6 +142,7 @@ class GroundMotionConfig:
     synthetic: dict[str, Any]
     at2: dict[str, Any]
     sine: dict[str, Any]
+    record: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -168,6 +177,17 @@ def _path(base: Path, value: str, where: str, must_exist: bool = True) -> Path:
     if must_exist and not path.exists():
         raise ConfigError(f"{where}: file not found: {path}")
     return path
+
+
+def check_record_file(path: Path, fmt: str, where: str) -> None:
+    """Read a ground-motion component file now, so that a bad file is a ConfigError naming the
+    configuration file and key (and, from the reader, the record file and line)."""
+    from orchestrator.ground_motion import GroundMotionError, read_record
+
+    try:
+        read_record(path, fmt)
+    except GroundMotionError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
@@ -212,17 +232,22 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
     gm = _check(raw.get("ground_motion", {}), GROUND, f"{where} [ground_motion]")
     synth = _check(gm["synthetic"], SYNTHETIC, f"{where} [ground_motion.synthetic]")
     at2: dict[str, Any] = {}
-    if gm["source"] == "at2":
-        at2 = _check(gm["at2"], AT2, f"{where} [ground_motion.at2]")
-        at2["lateral"] = _path(base, at2["lateral"], f"{where} [ground_motion.at2].lateral")
-        if at2["vertical"] is not None:
-            at2["vertical"] = _path(base, at2["vertical"], f"{where} [ground_motion.at2].vertical")
-    elif gm["at2"]:
-        _check(gm["at2"], AT2, f"{where} [ground_motion.at2]")
+    record: dict[str, Any] = {}
+    for table, schema in (("at2", AT2), ("record", RECORD)):
+        if gm["source"] != table:
+            if gm[table]:
+                _check(gm[table], schema, f"{where} [ground_motion.{table}]")
+            continue
+        files = _check(gm[table], schema, f"{where} [ground_motion.{table}]")
+        for key in ("lateral", "vertical"):
+            if files[key] is not None:
+                files[key] = _path(base, files[key], f"{where} [ground_motion.{table}].{key}")
+                check_record_file(files[key], files.get("format", "at2"), f"{where} [ground_motion.{table}].{key}")
+        at2, record = (files, record) if table == "at2" else (at2, files)
     sine = _check(gm["sine"], SINE, f"{where} [ground_motion.sine]")
     if gm["source"] == "sine" and sine["case"] is None and (sine["amplitude"] is None or sine["frequency"] is None):
         raise ConfigError(f"{where} [ground_motion.sine]: give case = 1|2|3 or amplitude and frequency")
-    ground = GroundMotionConfig(gm["source"], gm["components"], gm["pga_lateral_g"], synth, at2, sine)
+    ground = GroundMotionConfig(gm["source"], gm["components"], gm["pga_lateral_g"], synth, at2, sine, record)
 
     crit = _check(raw.get("criteria", {}), CRITERIA, f"{where} [criteria]")
     bad = [c for c in crit["verdict"] if c not in CRITERIA_NAMES]

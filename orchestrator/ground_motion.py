@@ -1,4 +1,5 @@
-"""Ground motion: PEER NGA-West2 AT2 records, an embedded stochastic generator, sine cases.
+"""Ground motion: PEER NGA-West2 AT2 records, two-column text records, an embedded stochastic
+generator, sine cases.
 
 Every source ends as a :class:`GroundMotion`: lateral and vertical ground accelerations (m/s2)
 sampled at a fixed dt, which the master resamples to its step. Scaling follows the paper's IDA
@@ -117,12 +118,119 @@ def read_at2(path: Path | str) -> tuple[float, np.ndarray]:
     return dt, np.asarray(values) * G
 
 
+# -- two-column text: time (s), acceleration (g) ---------------------------------------------
+#: Allowed deviation of every time value from the uniform grid t0 + i dt, as a fraction of dt
+#: (the files print times rounded to a few decimals).
+TIME_TOLERANCE = 1e-3
+
+
+def read_two_column(path: Path | str, time_tolerance: float = TIME_TOLERANCE) -> tuple[float, np.ndarray]:
+    """Read a two-column text record: (dt in s, acceleration in m/s2).
+
+    Layout: no header; every line holds a time in s and an acceleration in g, separated by
+    white space (or one comma). Strict: at least two samples, finite numbers, times increasing
+    on a uniform step (every time within ``time_tolerance`` dt of t0 + i dt), the first time 0 or
+    one step (then a zero sample at t = 0 is prepended: the ground at rest). Blank lines are
+    allowed only at the end."""
+    path = Path(path)
+    try:
+        lines = path.read_text(errors="replace").splitlines()
+    except FileNotFoundError:
+        raise GroundMotionError(f"{path}: ground-motion file not found") from None
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if len(lines) < 2:
+        raise GroundMotionError(f"{path}: a two-column record needs at least two lines (time s, acceleration g)")
+    times = np.empty(len(lines))
+    acc = np.empty(len(lines))
+    for i, line in enumerate(lines):
+        tokens = line.replace(",", " ").split()
+        if len(tokens) != 2:
+            raise GroundMotionError(f"{path}:{i + 1}: expected two columns (time s, acceleration g), "
+                                    f"got {len(tokens)}: {line.strip()!r}")
+        for k, token in enumerate(tokens):
+            try:
+                value = float(token)
+            except ValueError:
+                raise GroundMotionError(f"{path}:{i + 1}: not a number: {token!r}") from None
+            if not math.isfinite(value):
+                raise GroundMotionError(f"{path}:{i + 1}: non-finite value {token!r}")
+            (times if k == 0 else acc)[i] = value
+    steps = np.diff(times)
+    bad = np.flatnonzero(steps <= 0.0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise GroundMotionError(f"{path}:{i + 1}: time {float(times[i])!r} s does not increase (previous {float(times[i - 1])!r} s)")
+    dt = float(times[-1] - times[0]) / (times.size - 1)
+    deviation = np.abs(times - (times[0] + np.arange(times.size) * dt))
+    worst = int(np.argmax(deviation))
+    if deviation[worst] > time_tolerance * dt:
+        raise GroundMotionError(f"{path}:{worst + 1}: time {float(times[worst])!r} s is off the uniform step {dt:.6g} s "
+                                f"(by {deviation[worst]:.3g} s, tolerance {time_tolerance:g} dt)")
+    if abs(times[0]) <= time_tolerance * dt:
+        pass
+    elif abs(times[0] - dt) <= time_tolerance * dt:
+        acc = np.concatenate(([0.0], acc))
+    else:
+        raise GroundMotionError(f"{path}:1: the record must start at t = 0 or one step ({dt:.6g} s), got {float(times[0])!r} s")
+    return dt, acc * G
+
+
+FORMATS = ("auto", "at2", "two-column")
+
+
+def detect_format(path: Path | str) -> str:
+    """'at2' when the fourth line holds the AT2 'NPTS= n, DT= dt' header, 'two-column' when the
+    first line holds two numbers; otherwise a GroundMotionError."""
+    path = Path(path)
+    try:
+        with path.open(errors="replace") as fh:
+            head = [fh.readline() for _ in range(_HEADER_LINES)]
+    except FileNotFoundError:
+        raise GroundMotionError(f"{path}: ground-motion file not found") from None
+    if _NPTS_DT.search(head[3]):
+        return "at2"
+    tokens = head[0].replace(",", " ").split()
+    if len(tokens) == 2:
+        try:
+            [float(t) for t in tokens]
+            return "two-column"
+        except ValueError:
+            pass
+    raise GroundMotionError(f"{path}: not a recognised ground-motion file: neither a PEER AT2 header "
+                            f"('NPTS= n, DT= dt' on line 4) nor two numeric columns (time s, acceleration g) on line 1")
+
+
+def read_record(path: Path | str, fmt: str = "auto") -> tuple[float, np.ndarray]:
+    """One component in either format: (dt in s, acceleration in m/s2); ``fmt`` 'auto' detects it."""
+    if fmt not in FORMATS:
+        raise GroundMotionError(f"{path}: unknown record format {fmt!r}; known: {', '.join(FORMATS)}")
+    if fmt == "auto":
+        fmt = detect_format(path)
+    return read_at2(path) if fmt == "at2" else read_two_column(path)
+
+
+def from_files(lateral: Path | str, vertical: Path | str | None = None, fmt: str = "auto") -> GroundMotion:
+    """A record from its lateral (and optionally vertical) component files, AT2 or two-column
+    (``fmt``: 'auto', 'at2' or 'two-column', for both files). The shorter component is padded
+    with zeros; both must share one time step."""
+    dt_l, acc_l = read_record(lateral, fmt)
+    if vertical is None:
+        return GroundMotion(dt_l, acc_l, np.zeros_like(acc_l), Path(lateral).stem)
+    dt_v, acc_v = read_record(vertical, fmt)
+    return _pair(lateral, vertical, dt_l, acc_l, dt_v, acc_v)
+
+
 def from_at2(lateral: Path | str, vertical: Path | str | None = None) -> GroundMotion:
     """A record from its lateral (and optionally vertical) AT2 components."""
     dt_l, acc_l = read_at2(lateral)
     if vertical is None:
         return GroundMotion(dt_l, acc_l, np.zeros_like(acc_l), Path(lateral).stem)
     dt_v, acc_v = read_at2(vertical)
+    return _pair(lateral, vertical, dt_l, acc_l, dt_v, acc_v)
+
+
+def _pair(lateral, vertical, dt_l, acc_l, dt_v, acc_v) -> GroundMotion:
     if abs(dt_v - dt_l) > 1e-9 * dt_l:
         raise GroundMotionError(f"{vertical}: DT {dt_v} differs from the lateral component's {dt_l} ({lateral})")
     n = max(acc_l.size, acc_v.size)

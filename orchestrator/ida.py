@@ -18,13 +18,21 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.config import ConfigError, _check, load_config
-from orchestrator.ground_motion import GroundMotion, from_at2
+from orchestrator.config import ConfigError, _check, check_record_file, load_config
+from orchestrator.ground_motion import FORMATS, GroundMotion, from_files
 from orchestrator.search import HuntFill
 from orchestrator.suite import EMBEDDED_SUITE
 from subsystems.common.params import read_toml
 
 CASES = ("L", "L+V")
+#: Readings of DID (the peak deck acceleration of the run at DIG, up to the derailment): the
+#: summary key of each, with {axis} = lateral | vertical. 'beneath_car' is the default.
+DID_READINGS = {
+    "beneath_car": "pda_{axis}_before_derailment_g",                    # absolute, beneath the wheelsets
+    "beneath_car_relative": "pda_{axis}_relative_before_derailment_g",  # relative to the ground
+    "midspan": "pda_{axis}_midspan_before_derailment_g",                # absolute, monitor midspan
+    "midspan_relative": "pda_{axis}_midspan_relative_before_derailment_g",
+}
 
 
 @dataclass(frozen=True)
@@ -34,6 +42,7 @@ class Record:
     lateral: Path | None = None
     vertical: Path | None = None
     duration: float | None = None  # embedded records only: shorten (quick studies, tests)
+    format: str = "auto"           # files: 'auto' (detected), 'at2' or 'two-column'
 
     def ground_motion(self) -> GroundMotion:
         if self.synthetic_index is not None:
@@ -41,7 +50,8 @@ class Record:
             if self.duration is not None:
                 record = dataclasses.replace(record, duration=self.duration)
             return record.ground_motion()
-        return from_at2(self.lateral, self.vertical)
+        gm = from_files(self.lateral, self.vertical, self.format)
+        return dataclasses.replace(gm, name=self.name)
 
 
 @dataclass(frozen=True)
@@ -57,6 +67,7 @@ class Study:
     scheduler: str | None
     stop_time: float | None
     step: float | None
+    did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
 
 
 def _k(types, default=None, **kw):
@@ -82,6 +93,7 @@ def load_study(path: Path | str) -> Study:
         "output": _k((str,), "studies/default"),
         "stop_time": _k((float, int), None, positive=True, doc="cut every run at this time (s)"),
         "step": _k((float, int), None, positive=True, doc="override the scenario's step (s)"),
+        "did": _k((str,), "beneath_car", choices=tuple(DID_READINGS), doc="reading of DID (README)"),
     }, f"{where} [study]")
     bad = [c for c in st["cases"] if c not in CASES]
     if bad or not st["cases"]:
@@ -110,18 +122,26 @@ def load_study(path: Path | str) -> Study:
         if not rec["pair"]:
             raise ConfigError(f"{where} [records]: suite = 'files' needs [[records.pair]] entries")
         for i, pair in enumerate(rec["pair"]):
+            if not isinstance(pair, dict):
+                raise ConfigError(f"{where} [[records.pair]] #{i + 1}: expected a table (name, lateral, vertical, "
+                                  f"format), got {pair!r}")
             p = _check(pair, {"name": _k((str,), required=True), "lateral": _k((str,), required=True),
-                              "vertical": _k((str,), None)}, f"{where} [[records.pair]] #{i + 1}")
+                              "vertical": _k((str,), None),
+                              "format": _k((str,), "auto", choices=FORMATS,
+                                           doc="auto: AT2 or two-column text, detected from the content")},
+                       f"{where} [[records.pair]] #{i + 1}")
             files = []
             for key in ("lateral", "vertical"):
                 if p[key] is None:
                     files.append(None)
                     continue
                 f = (base / p[key]).resolve()
+                at = f"{where} [[records.pair]] #{i + 1} ({p['name']}).{key}"
                 if not f.is_file():
-                    raise ConfigError(f"{where} [[records.pair]] #{i + 1} ({p['name']}).{key}: file not found: {f}")
+                    raise ConfigError(f"{at}: file not found: {f}")
+                check_record_file(f, p["format"], at)  # a bad record fails here, before any run
                 files.append(f)
-            records.append(Record(p["name"], lateral=files[0], vertical=files[1]))
+            records.append(Record(p["name"], lateral=files[0], vertical=files[1], format=p["format"]))
     names = [r.name for r in records]
     if len(set(names)) != len(names):
         raise ConfigError(f"{where} [records]: record names must be unique")
@@ -130,7 +150,7 @@ def load_study(path: Path | str) -> Study:
     load_config(scenario)  # the base scenario must be valid too, before any run
     return Study(path, scenario, tuple(st["cases"]), st["criterion"], (base / st["output"]).resolve(),
                  tuple(records), se, ex["workers"] or (os.cpu_count() or 1), ex["scheduler"] or None,
-                 st["stop_time"], st["step"])
+                 st["stop_time"], st["step"], st["did"])
 
 
 # -- one run (executed on a worker) ---------------------------------------------------------
@@ -143,6 +163,7 @@ class RunTask:
     directory: Path
     stop_time: float | None
     step: float | None
+    did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
 
 
 def run_directory(study: Study, record: str, case: str, pga: float) -> Path:
@@ -151,7 +172,9 @@ def run_directory(study: Study, record: str, case: str, pga: float) -> Path:
 
 KEEP = ("status", "message", "derailed", "exceedances", "max_uplift_m", "max_lateral_displacement_m",
         "max_derailment_coefficient", "max_unloading_rate", "pga_lateral_g", "pga_vertical_g", "pda_lateral_g",
-        "pda_vertical_g", "pda_lateral_before_derailment_g", "pda_vertical_before_derailment_g")
+        "pda_vertical_g", "pda_lateral_before_derailment_g", "pda_vertical_before_derailment_g",
+        *(key.format(axis=axis) for key in list(DID_READINGS.values())[1:] for axis in ("lateral", "vertical")),
+        "max_wheel_load_N")
 
 
 def simulate(task: RunTask) -> dict:
@@ -275,9 +298,11 @@ def table(result: StudyResult) -> list[dict]:
             row[f"DIG_{tag}_g"] = dig
             # DID: the peak deck acceleration beneath the car up to the derailment (the impacts of a
             # car already off its rails would otherwise count), in the run at DIG
-            row[f"DID_{tag}_g"] = None if run is None else _pda(run, "lateral")
+            did = result.study.did
+            row[f"DID_{tag}_g"] = None if run is None else _pda(run, "lateral", did)
             if case == "L+V" and run is not None:
-                row["PDA_V_over_L"] = _pda(run, "vertical") / _pda(run, "lateral") if _pda(run, "lateral") else None
+                lat = _pda(run, "lateral", did)
+                row["PDA_V_over_L"] = _pda(run, "vertical", did) / lat if lat else None
                 row["PGA_V_over_L"] = run["pga_vertical_g"] / run["pga_lateral_g"] if run["pga_lateral_g"] else None
         dl, dlv = row.get("DIG_L_g"), row.get("DIG_LV_g")
         row["Ir"] = None if not dl or dlv is None else 1.0 - dlv / dl
@@ -285,9 +310,13 @@ def table(result: StudyResult) -> list[dict]:
     return rows
 
 
-def _pda(run: dict, axis: str) -> float:
-    """Peak deck acceleration beneath the car up to derailment (g); whole run for older summaries."""
-    return run.get(f"pda_{axis}_before_derailment_g", run[f"pda_{axis}_g"])
+def _pda(run: dict, axis: str, did: str = "beneath_car") -> float | None:
+    """Peak deck acceleration up to derailment (g) in the study's reading of DID; for the default
+    reading, the whole run's peak in summaries older than the 'before derailment' keys."""
+    key = DID_READINGS[did].format(axis=axis)
+    if did == "beneath_car":
+        return run.get(key, run[f"pda_{axis}_g"])
+    return run.get(key)
 
 
 def statistics(rows: list[dict]) -> dict:

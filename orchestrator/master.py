@@ -27,7 +27,7 @@ import numpy as np
 
 from orchestrator.config import ConfigError, CosimConfig, GroundMotionConfig
 from orchestrator.fmi import FmuError
-from orchestrator.ground_motion import G, GroundMotion, from_at2, sine, sine_case, synthetic
+from orchestrator.ground_motion import G, GroundMotion, from_at2, from_files, sine, sine_case, synthetic
 from orchestrator.observers import CriteriaRecorder, HistoryRecorder
 from orchestrator.system import System
 from subsystems.interface import WHEELS, WHEELSETS
@@ -66,6 +66,8 @@ def build_ground_motion(cfg: GroundMotionConfig) -> GroundMotion | None:
         gm = synthetic(duration=s["duration"], dt=s["dt"], site=s["site"], seed=s["seed"], vh_ratio=s["vh_ratio"])
     elif cfg.source == "at2":
         gm = from_at2(cfg.at2["lateral"], cfg.at2["vertical"])
+    elif cfg.source == "record":
+        gm = from_files(cfg.record["lateral"], cfg.record["vertical"], cfg.record["format"])
     else:
         s = cfg.sine
         gm = sine_case(s["case"]) if s["case"] is not None else sine(s["amplitude"], s["frequency"], s["cycles"])
@@ -335,6 +337,14 @@ def summarise(master: Master, history: HistoryRecorder, recorder: CriteriaRecord
         "pda_vertical_g": float(recorder.pda[1] / G),
         "pda_lateral_before_derailment_g": float(recorder.pda_before[0] / G),
         "pda_vertical_before_derailment_g": float(recorder.pda_before[1] / G),
+        # other readings of DID (README), each up to the derailment: beneath the car relative to the
+        # ground; at the monitor midspan, absolute and relative
+        "pda_lateral_relative_before_derailment_g": float(recorder.deck_peaks_before[0, 0] / G),
+        "pda_vertical_relative_before_derailment_g": float(recorder.deck_peaks_before[1, 0] / G),
+        "pda_lateral_midspan_before_derailment_g": float(recorder.deck_peaks_before[0, 1] / G),
+        "pda_vertical_midspan_before_derailment_g": float(recorder.deck_peaks_before[1, 1] / G),
+        "pda_lateral_midspan_relative_before_derailment_g": float(recorder.deck_peaks_before[0, 2] / G),
+        "pda_vertical_midspan_relative_before_derailment_g": float(recorder.deck_peaks_before[1, 2] / G),
         "limits": {"uplift_m": cfg.criteria.uplift_limit, "lateral_displacement_m": cfg.criteria.lateral_limit,
                    "derailment_coefficient": cfg.criteria.derailment_coefficient_limit,
                    "unloading_rate": cfg.criteria.unloading_rate_limit, "axle_lateral_force_N": recorder.axle_limit},

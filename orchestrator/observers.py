@@ -83,6 +83,38 @@ def update_criteria(values, fx_i, fy_i, fz_i, uplift_i, dy_i, deck_ay_i, deck_az
     return -1
 
 
+@numba.njit(cache=True)
+def update_deck_peaks(values, deck_ay_i, deck_az_i, ground_i, monitor_i, first_time, verdict_mask, peaks):
+    """Alternative deck-acceleration peaks beside ``pda`` (readings of DID), updated only until a
+    verdict criterion is first exceeded (as ``pda_before``): peaks[0, :] lateral, peaks[1, :]
+    vertical; column 0 the deck beneath the car relative to the ground (deck_a*_abs - ground.a*,
+    the bridge's own response as the paper's eq 15 writes it), column 1 the absolute acceleration
+    at the monitor point (a fixed midspan), column 2 that point relative to the ground
+    (monitor_i[0] < 0: no monitor point, columns 1 and 2 stay zero)."""
+    for c in range(verdict_mask.shape[0]):
+        if verdict_mask[c] and first_time[c] >= 0.0:
+            return
+    gy = values[ground_i[0]]
+    gz = values[ground_i[1]]
+    for j in range(deck_ay_i.shape[0]):
+        ry = abs(values[deck_ay_i[j]] - gy)
+        rz = abs(values[deck_az_i[j]] - gz)
+        if ry > peaks[0, 0]:
+            peaks[0, 0] = ry
+        if rz > peaks[1, 0]:
+            peaks[1, 0] = rz
+    if monitor_i[0] >= 0:
+        my = values[monitor_i[0]]
+        mz = values[monitor_i[1]]
+        if abs(my) > peaks[0, 1]:
+            peaks[0, 1] = abs(my)
+        if abs(mz) > peaks[1, 1]:
+            peaks[1, 1] = abs(mz)
+        if abs(my - gy) > peaks[0, 2]:
+            peaks[0, 2] = abs(my - gy)
+        if abs(mz - gz) > peaks[1, 2]:
+            peaks[1, 2] = abs(mz - gz)
+
 
 @dataclass
 class Verdict:
@@ -125,12 +157,21 @@ class CriteriaRecorder:
         self.verdict_mask = np.array([name in criteria.verdict for name in CRITERIA_NAMES])
         self.pga = np.zeros(2)
         self.fz_max = np.zeros(N_WHEELS)
+        # readings of DID beside pda_before, up to the derailment (m/s2): [lateral, vertical] x
+        # [beneath the car relative to the ground, monitor midspan absolute, monitor midspan relative]
+        monitor = ("monitor.ay_abs", "monitor.az_abs")
+        self.monitor_i = (system.idx(monitor) if all(n in system.index for n in monitor)
+                          else -np.ones(2, dtype=np.int64))
+        self.deck_peaks_before = np.zeros((2, 3))
 
     def update(self, values: np.ndarray, t: float) -> int:
-        return update_criteria(values, self.fx_i, self.fy_i, self.fz_i, self.uplift_i, self.dy_i, self.deck_ay_i,
-                               self.deck_az_i, self.ground_i, self.p0, self.limits, self.peak, self.peak_time,
-                               self.first_time, self.first_where, self.pda, self.pga, self.verdict_mask,
-                               self.pda_before, self.fz_max, t)
+        bad = update_criteria(values, self.fx_i, self.fy_i, self.fz_i, self.uplift_i, self.dy_i, self.deck_ay_i,
+                              self.deck_az_i, self.ground_i, self.p0, self.limits, self.peak, self.peak_time,
+                              self.first_time, self.first_where, self.pda, self.pga, self.verdict_mask,
+                              self.pda_before, self.fz_max, t)
+        update_deck_peaks(values, self.deck_ay_i, self.deck_az_i, self.ground_i, self.monitor_i, self.first_time,
+                          self.verdict_mask, self.deck_peaks_before)
+        return bad
 
     def verdict(self) -> Verdict:
         hits = [(self.first_time[c], name) for c, name in enumerate(CRITERIA_NAMES)

@@ -144,3 +144,78 @@ def test_bad_study_is_rejected_before_any_run(tmp_path, built_fmus):
     with pytest.raises(ConfigError, match=r"\(x\).lateral: file not found: .*missing.AT2"):
         load_study(files)
     assert not (tmp_path / "studies").exists() and not (tmp_path / "bad").exists()
+
+
+#: FMU paths for tests that only read study files (no run): they need not be built or current.
+PATHS = {name: Path(__file__).resolve().parents[1] / "fmus" / f"{name}.fmu"
+         for name in ("vehicle", "track_bridge", "track_bridge_ground", "contact")}
+
+
+@pytest.mark.skipif(not all(p.is_file() for p in PATHS.values()), reason="FMUs not built")
+def test_study_reads_two_column_and_at2_pairs_and_names_bad_files(tmp_path):
+    write_study(tmp_path, PATHS, "unused")
+    (tmp_path / "l.txt").write_text("0 0.0\n0.01 0.2\n0.02 -0.1\n")
+    (tmp_path / "v.AT2").write_text("PEER\nx\nACCELERATION IN UNITS OF G\nNPTS= 3, DT= 0.01 SEC\n0.0 0.05 -0.1\n")
+    (tmp_path / "bad.txt").write_text("0 0.0\n0.01 0.2\n0.03 -0.1\n")
+    head = '[study]\nscenario = "base.toml"\n[records]\nsuite = "files"\n'
+    files = tmp_path / "files.toml"
+    files.write_text(head + '[[records.pair]]\nname = "txt"\nlateral = "l.txt"\nvertical = "v.AT2"\n'
+                     '[[records.pair]]\nname = "at2"\nlateral = "v.AT2"\nformat = "at2"\n')
+    study = load_study(files)
+    assert study.did == "beneath_car"
+    gm = study.records[0].ground_motion()
+    assert gm.name == "txt" and gm.pga_lateral_g == pytest.approx(0.2) and gm.pga_vertical_g == pytest.approx(0.1)
+    assert study.records[1].format == "at2" and study.records[1].ground_motion().pga_lateral_g == pytest.approx(0.1)
+    files.write_text(head + '[[records.pair]]\nname = "b"\nlateral = "l.txt"\nvertical = "bad.txt"\n')
+    with pytest.raises(ConfigError, match=r"files.toml \[\[records.pair\]\] #1 \(b\).vertical: .*bad.txt:2: time 0.01 s "
+                                          r"is off the uniform step 0.015 s"):
+        load_study(files)
+    files.write_text(head + '[[records.pair]]\nname = "b"\nlateral = "l.txt"\nformat = "at2"\n')
+    with pytest.raises(ConfigError, match=r"#1 \(b\).lateral: .*l.txt: too short for an AT2 file"):
+        load_study(files)
+    files.write_text('[study]\nscenario = "base.toml"\ndid = "somewhere"\n')
+    with pytest.raises(ConfigError, match=r"\[study\].did: 'somewhere' is not one of 'beneath_car'"):
+        load_study(files)
+
+
+@pytest.mark.skipif(not all(p.is_file() for p in PATHS.values()), reason="FMUs not built")
+def test_did_reading_selects_the_recorded_peak(tmp_path):
+    import dataclasses
+
+    from orchestrator.ida import DID_READINGS, StudyResult, table
+    from orchestrator.search import HuntFill
+
+    study = load_study(write_study(tmp_path, PATHS, "did"))
+    rec = study.records[0].name
+    search = HuntFill(start=0.3, step=0.3, growth=0.0, tolerance=0.15)
+    search.run(lambda im: im >= 0.6)
+    dig = search.result
+    run = {"pga_lateral_g": dig, "pga_vertical_g": 0.5 * dig, "pda_lateral_g": 9.0, "pda_vertical_g": 9.0}
+    for k, reading in enumerate(DID_READINGS.values()):
+        run[reading.format(axis="lateral")] = 1.0 + k
+        run[reading.format(axis="vertical")] = 0.5 + k
+    for k, did in enumerate(DID_READINGS):
+        s = dataclasses.replace(study, records=study.records[:1], cases=("L+V",), did=did)
+        row = table(StudyResult(s, {(rec, "L+V"): search}, {(rec, "L+V", dig): run}))[0]
+        assert row["DIG_LV_g"] == dig and row["DID_LV_g"] == 1.0 + k
+        assert row["PDA_V_over_L"] == pytest.approx((0.5 + k) / (1.0 + k))
+
+
+def test_single_mode_amplification_of_the_table6_validation():
+    """The oscillator of orchestrator.validation.table6 against closed forms: a stiff oscillator
+    follows the ground (ratio 1); at resonance the steady absolute amplitude is
+    sqrt(1 + (2 zeta)^2) / (2 zeta) times the ground's."""
+    import numpy as np
+
+    from orchestrator.validation.table6 import sdof_peak_ratio
+
+    dt = 0.002
+    t = np.arange(0, 60, dt)
+    slow = np.sin(2 * np.pi * 0.5 * t)
+    assert sdof_peak_ratio(dt, slow, 40.0, 0.05) == pytest.approx(1.0, abs=2e-3)
+    zeta = 0.05
+    resonant = np.sin(2 * np.pi * 3.5 * t)
+    assert sdof_peak_ratio(dt, resonant, 3.5, zeta) == pytest.approx(np.sqrt(1 + 4 * zeta ** 2) / (2 * zeta), rel=1e-2)
+    # the window: nothing happens before the motion starts
+    late = np.where(t > 30, resonant, 0.0)
+    assert sdof_peak_ratio(dt, late, 3.5, zeta, duration=29.0) == 0.0
