@@ -4,22 +4,29 @@ from pathlib import Path
 import pytest
 
 from subsystems.common.params import ParameterError, as_dict, from_mapping
-from subsystems.vehicle.parameters import DEFAULT_FILE, VehicleParameters, load_vehicle_parameters
+from subsystems.vehicle.parameters import DEFAULT_FILE, PRINTED_FILE, VehicleParameters, load_vehicle_parameters
 
 
 def test_default_car_is_the_papers_table_1():
     p = load_vehicle_parameters()
     # Jin et al. 2016, Table 1
     assert (p.m_car, p.m_truck, p.m_wheelset) == (30060.0, 3175.0, 1900.0)
-    assert (p.k1z, p.c2z, p.k_antiroll) == (1.26e7, 1.65e4, 1.6e6)
+    assert (p.k1z, p.c2z) == (1.26e7, 1.65e4)
     assert (p.half_wheelbase, p.half_truck_distance, p.b, p.r0) == (1.25, 9.0, 0.7465, 0.45)
+    # The default's two readings of Table 1 (CHOICE, car_jin2016.toml); the printed file has the
+    # printed numbers and differs in nothing else.
+    assert (p.c2x, p.c2y, p.k_antiroll) == (2.5e4, 2.5e4, 3.2e6)
+    printed = load_vehicle_parameters(PRINTED_FILE)
+    assert (printed.c2x, printed.c2y, printed.k_antiroll) == (1.22e3, 1.22e3, 1.6e6)
+    differ = {k for k, v in as_dict(printed).items() if v != getattr(p, k)}
+    assert differ == {"c2x", "c2y", "k_antiroll"}
 
 
 def test_every_value_names_its_source_and_choices_say_so():
     import tomllib
 
     table = tomllib.loads(DEFAULT_FILE.read_text())["parameters"]
-    for name in ("k2x", "k2y", "k2z", "c1x", "c1y", "k_stopper"):
+    for name in ("k2x", "k2y", "k2z", "c1x", "c1y", "k_stopper", "c2x", "c2y", "k_antiroll"):
         assert table[name]["source"].startswith("CHOICE"), name
     assert all(entry["source"] for entry in table.values())
 

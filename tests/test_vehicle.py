@@ -180,3 +180,45 @@ def test_wheel_forces_map_to_wheelset_generalised_forces():
 def test_bad_parameter_names_itself():
     with pytest.raises(ValueError, match="'m_car' must be > 0"):
         make_slave(m_car=-5.0)
+
+
+def _complex_modes(m: np.ndarray, c: np.ndarray, k: np.ndarray) -> list[tuple[float, float]]:
+    """(frequency Hz, damping ratio) of M x'' + C x' + K x = 0, by frequency."""
+    n = m.size
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-k / m[:, None], -c / m[:, None]]])
+    lam = np.linalg.eigvals(a)
+    lam = lam[lam.imag > 0]
+    lam = lam[np.argsort(np.abs(lam))]
+    return [(abs(x) / (2 * math.pi), -x.real / abs(x)) for x in lam]
+
+
+@pytest.mark.parametrize("which", ["default", "printed"])
+def test_car_body_sway_modes_match_two_dof_car_on_held_trucks(which):
+    """Lower and upper sway of the car body (coupled lateral and roll) against a 2-DOF car body
+    (Mc, Icx) on held trucks: 4 secondary sets k2y, c2y acting h1 below its CG, roll stiffness
+    2 k_antiroll + 4 k2z b2^2 and roll damping 4 c2z b2^2. The trucks' own compliance (primary
+    springs) lowers the 31-DOF model's frequencies by about 1.5 %.
+
+    The default set's dampers and anti-roll reading (car_jin2016.toml, CHOICE) give both modes
+    more than 20 % damping; Table 1 as printed leaves the lower sway near 2 % (why the car keeps
+    rocking after the shaking, issue 9)."""
+    from subsystems.vehicle.parameters import PRINTED_FILE
+
+    p = P if which == "default" else load_vehicle_parameters(PRINTED_FILE)
+    model = build_model(p)
+    free = np.arange(15)
+    full = _complex_modes(model.mass[free], model.damping[np.ix_(free, free)], model.stiffness[np.ix_(free, free)])
+    h = p.h1
+    arm = np.array([[1.0, h], [h, h * h]])
+    k2 = 4 * p.k2y * arm + np.diag([0.0, 2 * p.k_antiroll + 4 * p.k2z * p.b2**2])
+    c2 = 4 * p.c2y * arm + np.diag([0.0, 4 * p.c2z * p.b2**2])
+    lower, upper = _complex_modes(np.array([p.m_car, p.I_car_roll]), c2, k2)
+    for f_ref, z_ref in (lower, upper):
+        f, z = min(full, key=lambda mode: abs(mode[0] - f_ref))
+        print(f"{which}: model {f:.3f} Hz, {100 * z:.1f} %; two-DOF {f_ref:.3f} Hz, {100 * z_ref:.1f} %")
+        assert f == pytest.approx(f_ref, rel=0.03)
+        assert z == pytest.approx(z_ref, rel=0.15)
+    if which == "default":
+        assert lower[1] > 0.2 and upper[1] > 0.2
+    else:
+        assert lower[1] < 0.03

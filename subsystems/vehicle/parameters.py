@@ -8,9 +8,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from subsystems.common.params import load_toml, quantity
+from subsystems.common.params import as_dict, load_toml, quantity
 
 DEFAULT_FILE = Path(__file__).with_name("car_jin2016.toml")
+#: Table 1 exactly as printed (C2x = C2y = 1.22e3 N s/m); the same choices for what it omits.
+PRINTED_FILE = Path(__file__).with_name("car_jin2016_printed.toml")
 
 
 @dataclass(frozen=True)
@@ -61,3 +63,11 @@ class VehicleParameters:
 def load_vehicle_parameters(path: Path | str = DEFAULT_FILE) -> VehicleParameters:
     """Load and validate a car parameter file (default: the paper's car)."""
     return load_toml(VehicleParameters, Path(path))
+
+
+def overrides_of(path: Path | str, base: Path | str = DEFAULT_FILE) -> dict[str, float]:
+    """The vehicle FMU parameter overrides (name -> value) that turn the FMU's built-in set
+    (``base``, the default file) into the set of ``path``: the values that differ. Put them in
+    a scenario's ``[units.vehicle.parameters]`` to run that set through the same FMU."""
+    target, default = as_dict(load_vehicle_parameters(path)), as_dict(load_vehicle_parameters(base))
+    return {name: value for name, value in target.items() if value != default[name]}
