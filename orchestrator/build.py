@@ -9,6 +9,7 @@ sources' hash, and the hash is stored in the FMU, so an unchanged unit is not re
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import json
@@ -22,6 +23,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import pythonfmu
 from pythonfmu.builder import FmuBuilder
@@ -43,6 +45,9 @@ class UnitBuild:
     sources: tuple[Path, ...]  # files and folders whose content decides a rebuild
     # (source file, name in the FMU's resources/): data the slave reads at instantiation
     resource_files: tuple[tuple[Path, str], ...] = field(default=())
+    # data computed at build time into resources/ (callable: resources folder -> files written),
+    # e.g. a bridge design's modal analysis, so that an FMU instance need not redo it
+    generate: Callable[[Path], list[Path]] | None = None
 
     @property
     def script(self) -> Path:
@@ -68,6 +73,17 @@ def design_fmu_name(design_file: Path) -> str:
         raise SystemExit(f"{design_file}: not valid TOML: {exc}") from None
 
 
+def _modal_resource(design: Path, resources: Path) -> list[Path]:
+    """The design's modal analysis into resources/ (nothing for plain track)."""
+    from subsystems.track_bridge.parameters import load_design
+    from subsystems.track_bridge.track_bridge_slave import MODAL_RESOURCE
+    from subsystems.track_bridge.model import write_modal_file
+
+    if load_design(design).bridge is None:
+        return []
+    return [write_modal_file(design, resources / MODAL_RESOURCE)]
+
+
 def known_units() -> list[UnitBuild]:
     """Every unit FMU the project builds (those that exist so far): the vehicle, one
     track_bridge FMU per design file in subsystems/track_bridge/designs/, the contact."""
@@ -84,7 +100,8 @@ def known_units() -> list[UnitBuild]:
             units.append(UnitBuild(design_fmu_name(design), "track_bridge",
                                    "subsystems.track_bridge.track_bridge_slave",
                                    (SUBSYSTEMS / "track_bridge", *_common_sources()),
-                                   resource_files=((design, "design.toml"),)))
+                                   resource_files=((design, "design.toml"),),
+                                   generate=functools.partial(_modal_resource, design)))
     if (SUBSYSTEMS / "contact" / "contact_slave.py").exists():
         units.append(UnitBuild("contact", "contact", "subsystems.contact.contact_slave",
                                (SUBSYSTEMS / "contact", *_common_sources())))
@@ -185,6 +202,8 @@ def build_unit(unit: UnitBuild, dest_dir: Path, force: bool = False) -> tuple[Pa
         for src, arcname in unit.resource_files:
             shutil.copy2(src, resources / arcname)
             staged_files.append(resources / arcname)
+        if unit.generate is not None:
+            staged_files += unit.generate(resources)
         raw = Path(FmuBuilder.build_FMU(unit.script, dest=tmp_path / "raw.fmu", project_files=staged_files))
         table = _slave_table(unit, resources)
         guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"quakerail/{unit.name}/{digest}"))

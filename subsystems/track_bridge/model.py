@@ -90,24 +90,98 @@ _MODAL_CACHE: dict[tuple, tuple] = {}
 _MODAL_CACHE_SIZE = 6
 
 
-def _modal(bridge, cutoff: float | None):
+@dataclass(frozen=True)
+class Modal:
+    """What the unit keeps of a modal analysis (the mode shapes only through the deck table)."""
+
+    frequencies: np.ndarray  # Hz, ascending
+    gamma_lateral: np.ndarray
+    gamma_vertical: np.ndarray
+    table: np.ndarray        # fem.element_table of the mass-normalised modes
+    kinds: tuple[ModeInfo, ...]
+    n_free: int
+
+    @property
+    def omega2(self) -> np.ndarray:
+        return (2.0 * np.pi * self.frequencies) ** 2
+
+
+#: the sources whose content decides a modal analysis, besides the bridge parameters
+_MODAL_SOURCES = (Path(fem.__file__), Path(__file__), Path(__file__).with_name("parameters.py"))
+
+
+def modal_fingerprint(bridge, cutoff: float | None) -> str:
+    """Hash of everything a stored modal analysis depends on: the bridge parameters, the cut-off
+    and the code that assembles and solves the FEM. A stored analysis is used only if it matches."""
+    import hashlib
+
+    digest = hashlib.sha256(repr((bridge, cutoff)).encode())
+    for src in _MODAL_SOURCES:
+        digest.update(src.read_bytes())
+    return digest.hexdigest()
+
+
+def compute_modal(bridge, cutoff: float | None) -> Modal:
+    bridge_fem = fem.assemble(bridge)
+    basis = fem.modal_basis(bridge_fem, cutoff=cutoff)
+    kinds = tuple(ModeInfo(float(f), fem.classify_mode(bridge_fem, basis.phi[:, i]))
+                  for i, f in enumerate(basis.frequencies))
+    return Modal(basis.frequencies, basis.gamma_lateral, basis.gamma_vertical,
+                 fem.element_table(bridge_fem, basis.phi), kinds, bridge_fem.n_free)
+
+
+def save_modal(modal: Modal, path: Path, fingerprint: str) -> None:
+    np.savez_compressed(path, fingerprint=np.array(fingerprint), frequencies=modal.frequencies,
+                        gamma_lateral=modal.gamma_lateral, gamma_vertical=modal.gamma_vertical, table=modal.table,
+                        kind_frequencies=np.array([k.frequency for k in modal.kinds]),
+                        kinds=np.array([k.kind for k in modal.kinds]), n_free=np.array(modal.n_free))
+
+
+def load_modal(path: Path, fingerprint: str) -> Modal | None:
+    """The analysis stored in ``path`` if it exists and was made from the same parameters and code."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["fingerprint"]) != fingerprint:
+                return None
+            kinds = tuple(ModeInfo(float(f), str(k)) for f, k in zip(z["kind_frequencies"], z["kinds"]))
+            return Modal(z["frequencies"], z["gamma_lateral"], z["gamma_vertical"], z["table"], kinds,
+                         int(z["n_free"]))
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def write_modal_file(design_file: Path | str, path: Path | str) -> Path:
+    """Store the modal analysis of a design (the build ships it in the FMU's resources, so an FMU
+    instance reads it instead of solving the eigenproblem, about 10-25 s for the paper's bridge)."""
+    design = load_design(design_file)
+    if design.bridge is None:
+        raise ValueError(f"{design_file}: plain track has no modal analysis")
+    modal = compute_modal(design.bridge, None)
+    save_modal(modal, Path(path), modal_fingerprint(design.bridge, None))
+    return Path(path)
+
+
+def _modal(bridge, cutoff: float | None, stored: Path | None = None) -> Modal:
     key = (bridge, cutoff)
     if key not in _MODAL_CACHE:
-        bridge_fem = fem.assemble(bridge)
-        basis = fem.modal_basis(bridge_fem, cutoff=cutoff)
-        kinds = tuple(ModeInfo(float(f), fem.classify_mode(bridge_fem, basis.phi[:, i]))
-                      for i, f in enumerate(basis.frequencies))
+        modal = None
+        if stored is not None:
+            modal = load_modal(stored, modal_fingerprint(bridge, cutoff))
+        if modal is None:
+            modal = compute_modal(bridge, cutoff)
         if len(_MODAL_CACHE) >= _MODAL_CACHE_SIZE:
             _MODAL_CACHE.pop(next(iter(_MODAL_CACHE)))
-        _MODAL_CACHE[key] = (basis, fem.element_table(bridge_fem, basis.phi), kinds, bridge_fem.n_free)
+        _MODAL_CACHE[key] = modal
     return _MODAL_CACHE[key]
 
 
 def build_model(design: Design | Path | str, cutoff: float | None = None,
-                damping_ratio: float | None = None) -> TrackBridgeModel:
+                damping_ratio: float | None = None, modal_file: Path | None = None) -> TrackBridgeModel:
     """The unit's model for a design; ``cutoff`` (Hz) and ``damping_ratio`` override the design's.
 
-    The modal analysis (about 2 s for the 30-span bridge) is cached per bridge parameter set.
+    The modal analysis (10-25 s for the 30-span bridge on this machine) is cached per bridge
+    parameter set in the process, and read from ``modal_file`` (written by
+    :func:`write_modal_file`) when that file matches the parameters and the code.
     """
     if not isinstance(design, Design):
         design = load_design(design)
@@ -119,13 +193,13 @@ def build_model(design: Design | Path | str, cutoff: float | None = None,
         z = np.zeros(0)
         return TrackBridgeModel(design, z, z.copy(), z.copy(), z.copy(), np.zeros((0, fem.ELEMENT_ROWS, 0)),
                                 1.0, 0.0, rail, 0.0, 0.0, (), 0)
-    basis, table, kinds, n_free = _modal(p, cutoff)
+    modal = _modal(p, cutoff, modal_file)
     zeta = p.damping_ratio if damping_ratio is None else float(damping_ratio)
     alpha, beta = rayleigh_coefficients(zeta, p.damping_f1, p.damping_f2)
-    omega = 2.0 * np.pi * basis.frequencies
-    return TrackBridgeModel(design, basis.omega2.copy(), alpha + beta * omega ** 2, basis.gamma_lateral.copy(),
-                            basis.gamma_vertical.copy(), table, p.span / p.n_elements_span, p.length, rail,
-                            p.rail_height_hr, p.rail_half_gauge_br, kinds, n_free)
+    omega = 2.0 * np.pi * modal.frequencies
+    return TrackBridgeModel(design, modal.omega2.copy(), alpha + beta * omega ** 2, modal.gamma_lateral.copy(),
+                            modal.gamma_vertical.copy(), modal.table, p.span / p.n_elements_span, p.length, rail,
+                            p.rail_height_hr, p.rail_half_gauge_br, modal.kinds, modal.n_free)
 
 
 def scratch(model: TrackBridgeModel) -> tuple[np.ndarray, np.ndarray]:

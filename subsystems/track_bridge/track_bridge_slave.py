@@ -23,6 +23,7 @@ from subsystems.track_bridge.parameters import Design, load_design
 
 ROLE = "track_bridge"
 DESIGN_RESOURCE = "design.toml"
+MODAL_RESOURCE = "modal_basis.npz"  # the design's modal analysis, made at build (model.write_modal_file)
 
 MONITOR_OUTPUTS = (
     ("monitor.y", "m", "lateral deck displacement at the midspan of span monitor_span"),
@@ -123,7 +124,8 @@ class TrackBridge(Fmi2Slave):
         if self.resources is None:
             raise ParameterError("track_bridge FMU: no resources folder, so no design.toml")
         self._design = load_design(Path(self.resources) / DESIGN_RESOURCE)
-        self._default_model = build_model(self._design)
+        self._modal_file = Path(self.resources) / MODAL_RESOURCE
+        self._default_model = build_model(self._design, modal_file=self._modal_file)
         # pythonfmu reads instance attributes for the modelDescription: one text per design
         self.description = describe(self._design, self._default_model)
         fmu.setup_slave_io(self, fmu.VariableTable(fmu_variables(self._design, self._default_model)))
