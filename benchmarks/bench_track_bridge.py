@@ -1,6 +1,8 @@
 """Benchmark of the track-bridge unit (issue 3, Performance): microseconds per step of the paper's
 bridge through fmpy (set 16 wheel-rail forces and 4 wheelset positions, doStep, get every output),
-of the step kernel alone, the DOF and mode counts, and the peak resident memory.
+of the step kernel alone, the DOF and mode counts, the peak resident memory, and the start-up of
+a fresh process: instantiating the FMU (which reads the modal analysis shipped in it) against
+solving the bridge's eigenproblem, measured one after the other in this run.
 
     python benchmarks/bench_track_bridge.py [--steps N] [--fmu fmus/track_bridge.fmu]
 """
@@ -81,6 +83,23 @@ def bench_kernel(n_steps: int) -> tuple[float, int, int]:
     return 1e6 * elapsed / n_steps, model.n_modes, model.n_dof
 
 
+def bench_startup(fmu_path: Path) -> tuple[float, float]:
+    """(s to instantiate the FMU in a fresh process, s to solve the modal analysis in a fresh process)."""
+    import subprocess
+
+    def timed(code: str) -> float:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)
+        return time.perf_counter() - t0
+
+    base = timed("import numpy, scipy.sparse.linalg, fmpy; import subsystems.track_bridge.model")
+    load = timed(f"from orchestrator.fmi import FmuUnit; FmuUnit({str(fmu_path)!r}).close()")
+    solve = timed("from subsystems.track_bridge.model import compute_modal; "
+                  "from subsystems.track_bridge.parameters import DESIGNS_DIR, load_design; "
+                  "compute_modal(load_design(DESIGNS_DIR / 'jin2016.toml').bridge, None)")
+    return load - base, solve - base
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
@@ -96,6 +115,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"kernel alone (step + outputs):        {kernel_us:8.2f} us/step")
     print(f"through fmpy (set 20, doStep, get {len(out_names)}): {fmu_us:8.2f} us/step  (target <= {TARGET_US:g})")
     print(f"peak RSS of this process:             {peak_rss_mb():8.1f} MB  (limit 500)")
+    load_s, solve_s = bench_startup(args.fmu)
+    print(f"fresh process, instantiate the FMU:   {load_s:8.2f} s  (reads the shipped modal analysis)")
+    print(f"fresh process, solve the modes:       {solve_s:8.2f} s  (what each instance paid before; "
+          f"ratio {solve_s / max(load_s, 1e-9):.1f}x)")
     return 0
 
 
