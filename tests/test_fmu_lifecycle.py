@@ -1,0 +1,57 @@
+"""Life-cycle stress (issue 10): an IDA worker instantiates, steps and frees each FMU hundreds of
+times in one process. 200 cycles of each unit must neither crash (a use-after-free in the
+terminate/freeInstance order or in pythonfmu's teardown would show as SIGABRT or SIGSEGV) nor grow
+the process's memory, nor leave extracted FMU copies in the temp folder.
+
+Each unit runs in a child process so that a native crash fails this test with its signal instead
+of killing the test session."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+CYCLES = 200
+
+CHILD = textwrap.dedent("""
+    import gc, glob, os, sys, tempfile
+    from orchestrator.fmi import FmuUnit
+
+    path, cycles = sys.argv[1], int(sys.argv[2])
+
+    def rss_mb():
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+    before = set(glob.glob(os.path.join(tempfile.gettempdir(), "*")))
+    marks = {}
+    for n in range(cycles):
+        unit = FmuUnit(path, instance_name=f"cycle{n}")
+        unit.initialize()
+        unit.do_step(0.0, 1e-4)
+        unit.do_step(1e-4, 1e-4)
+        unit.close()
+        if n + 1 in (20, cycles):
+            gc.collect()
+            marks[n + 1] = rss_mb()
+    left = set(glob.glob(os.path.join(tempfile.gettempdir(), "*"))) - before
+    print(f"rss20={marks[20]:.1f} rss{cycles}={marks[cycles]:.1f} left={len(left)}")
+""")
+
+
+@pytest.mark.parametrize("unit", ["vehicle", "track_bridge", "contact"])
+def test_two_hundred_instantiate_step_free_cycles(unit, built_fmus, tmp_path):
+    env = dict(os.environ, TMPDIR=str(tmp_path))  # a temp folder of its own: what is left there is its own
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(built_fmus[unit]), str(CYCLES)],
+                          capture_output=True, text=True, timeout=900, env=env)
+    assert proc.returncode == 0, f"{unit}: exit {proc.returncode} (negative: killed by signal)\n{proc.stderr[-3000:]}"
+    fields = dict(item.split("=") for item in proc.stdout.split())
+    rss20, rss_end = float(fields["rss20"]), float(fields[f"rss{CYCLES}"])
+    print(f"\n{unit}: resident memory {rss20:.1f} MB after 20 cycles, {rss_end:.1f} MB after {CYCLES}")
+    # a leak of one FMU instance per cycle (at least its 0.7-5 MB FMU file extracted and loaded)
+    # would add > 100 MB over 180 cycles; allow allocator noise
+    assert rss_end - rss20 < 40.0
+    assert int(fields["left"]) == 0, f"{unit}: {fields['left']} extracted FMU copies left in the temp folder"
