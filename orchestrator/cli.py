@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -25,6 +26,10 @@ def _run(args: argparse.Namespace) -> int:
     from orchestrator.run import OutputError, run_scenario, summary_table
     from orchestrator.system import InterfaceError
 
+    if args.stop_time is not None and not (math.isfinite(args.stop_time) and args.stop_time > 0):
+        print(f"orchestrator run: error: --stop-time: must be a finite time > 0 s, got {args.stop_time!r}",
+              file=sys.stderr)
+        return EXIT_INPUT_ERROR
     try:
         summary, out_dir = run_scenario(args.scenario, out_dir=args.out, stop_time=args.stop_time, force=args.force,
                                         progress=not args.quiet)

@@ -6,11 +6,13 @@ allowed, raised before any FMU is loaded. Relative paths are relative to the sce
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from orchestrator.ground_motion import check_sine, check_synthetic
 from subsystems.common.params import read_toml
 
 ROLES = ("vehicle", "track_bridge", "contact")
@@ -61,7 +63,7 @@ GROUND = {
 SYNTHETIC = {
     "site": Key((str,), "medium", choices=("firm", "medium", "soft")),
     "duration": _real(30.0, positive=True),
-    "seed": Key((int,), 1),
+    "seed": Key((int,), 1, nonnegative=True),
     "vh_ratio": _real(2.0 / 3.0, nonnegative=True),
     "dt": _real(0.005, positive=True),
 }
@@ -97,25 +99,43 @@ TOP = {"simulation": SIMULATION, "units": None, "ground_motion": GROUND, "criter
 CRITERIA_NAMES = ("uplift", "lateral", "derailment_coefficient", "unloading_rate", "axle_lateral_force")
 
 
+def _show(value: Any, limit: int = 80) -> str:
+    """repr of a value for a one-line message, shortened."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _name(text: Any) -> str:
+    """A user-given key or path for a one-line message: as it is when printable, else its repr."""
+    text = str(text)
+    return text if text.isprintable() else repr(text)
+
+
+def _names(items) -> str:
+    return ", ".join(_name(i) for i in items)
+
+
 def _check(table: dict, schema: dict[str, Key], where: str) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: expected a table (keys {', '.join(schema)}), got {_show(table)}")
     unknown = sorted(set(table) - set(schema))
     if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(schema)}")
+        raise ConfigError(f"{where}: unknown key(s) {_names(unknown)}; allowed: {', '.join(schema)}")
     out: dict[str, Any] = {}
     for name, key in schema.items():
         if name not in table:
             if key.required:
                 raise ConfigError(f"{where}.{name}: required key is missing ({key.doc or 'see README'})")
-            out[name] = key.default
+            out[name] = copy.deepcopy(key.default)  # a table or list default is the caller's own
             continue
         value = table[name]
         allowed = key.types
         if isinstance(value, bool) and bool not in allowed:
-            raise ConfigError(f"{where}.{name}: expected {' or '.join(t.__name__ for t in allowed)}, got {value!r}")
+            raise ConfigError(f"{where}.{name}: expected {' or '.join(t.__name__ for t in allowed)}, got {_show(value)}")
         if not isinstance(value, allowed):
-            raise ConfigError(f"{where}.{name}: expected {' or '.join(t.__name__ for t in allowed)}, got {value!r}")
+            raise ConfigError(f"{where}.{name}: expected {' or '.join(t.__name__ for t in allowed)}, got {_show(value)}")
         if key.choices and value not in key.choices:
-            raise ConfigError(f"{where}.{name}: {value!r} is not one of {', '.join(map(repr, key.choices))}")
+            raise ConfigError(f"{where}.{name}: {_show(value)} is not one of {', '.join(map(repr, key.choices))}")
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             if not math.isfinite(value):
                 raise ConfigError(f"{where}.{name}: must be finite, got {value!r}")
@@ -171,12 +191,51 @@ class CosimConfig:
 
 
 def _path(base: Path, value: str, where: str, must_exist: bool = True) -> Path:
-    path = Path(value)
-    if not path.is_absolute():
-        path = (base / path).resolve()
-    if must_exist and not path.exists():
-        raise ConfigError(f"{where}: file not found: {path}")
+    """``value`` resolved against the scenario's folder; with ``must_exist`` it must be a file."""
+    if not value.strip():
+        raise ConfigError(f"{where}: empty path")
+    try:
+        path = Path(value)
+        if not path.is_absolute():
+            path = (base / path).resolve()
+        if must_exist:
+            if path.is_dir():
+                raise ConfigError(f"{where}: is a folder, not a file: {_name(path)}")
+            if not path.is_file():
+                if path.exists():
+                    raise ConfigError(f"{where}: not a regular file: {_name(path)}")
+                raise ConfigError(f"{where}: file not found: {_name(path)}")
+    except (OSError, ValueError, RuntimeError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{where}: unusable path {_show(value)}: {getattr(exc, 'strerror', None) or exc}") from None
     return path
+
+
+def _check_fmu(path: Path, where: str) -> None:
+    """A corrupt FMU, or one without a binary for this platform, is named before any work."""
+    from orchestrator.fmi import fmu_problem
+
+    problem = fmu_problem(path)
+    if problem:
+        raise ConfigError(f"{where}: {_name(path)}: {problem}")
+
+
+def _read_scenario(path: Path, kind: str = "scenario file") -> dict:
+    """Parse a TOML file; anything but a readable UTF-8 TOML file is a ConfigError naming it."""
+    try:
+        if path.is_dir():
+            raise ConfigError(f"{path}: is a folder, not a {kind}")
+        return read_toml(path, kind, ConfigError)
+    except ConfigError:
+        raise
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} "
+                          f"at offset {exc.start})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: not valid TOML: nested too deeply") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path}: cannot read the {kind}: {getattr(exc, 'strerror', None) or exc}") from None
 
 
 def check_record_file(path: Path, fmt: str, where: str) -> None:
@@ -190,15 +249,27 @@ def check_record_file(path: Path, fmt: str, where: str) -> None:
         raise ConfigError(f"{where}: {exc}") from None
 
 
+def _generated(check, where: str, *args) -> None:
+    """Run a generated record's own check (ground_motion.check_*) as a ConfigError naming ``where``."""
+    from orchestrator.ground_motion import GroundMotionError
+
+    try:
+        check(*args)
+    except GroundMotionError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
 def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
-    """Read and validate a scenario file. ``check_files=False`` skips the existence of FMUs (for
-    building a default scenario before the FMUs are built)."""
+    """Read and validate a scenario file. ``check_files=False`` skips the checks of the FMU files
+    (existence and content: a zip archive with a valid modelDescription.xml and a binary for this
+    platform), for building a default scenario before the FMUs are built. Record files are always
+    read."""
     path = Path(path)
-    raw = read_toml(path, "scenario file", ConfigError)
+    raw = _read_scenario(path)
     where = str(path)
     unknown = sorted(set(raw) - set(TOP))
     if unknown:
-        raise ConfigError(f"{where}: unknown table(s) {', '.join(unknown)}; allowed: {', '.join(TOP)}")
+        raise ConfigError(f"{where}: unknown table(s) {_names(unknown)}; allowed: {', '.join(TOP)}")
     base = path.resolve().parent
     sim = _check(raw.get("simulation", {}), SIMULATION, f"{where} [simulation]")
     stop = sim["stop_time"]
@@ -208,6 +279,8 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
         stop = None
     elif not stop > 0:
         raise ConfigError(f"{where} [simulation].stop_time: must be > 0, got {stop!r}")
+    elif stop < sim["step"]:
+        raise ConfigError(f"{where} [simulation].stop_time: {stop!r} s is shorter than one step ({sim['step']} s)")
     if sim["output_interval"] < sim["step"]:
         raise ConfigError(f"{where} [simulation].output_interval: must be >= step ({sim['step']})")
 
@@ -216,7 +289,7 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
         raise ConfigError(f"{where} [units]: expected tables [units.vehicle], [units.track_bridge], [units.contact]")
     unknown = sorted(set(units_raw) - set(ROLES))
     if unknown:
-        raise ConfigError(f"{where} [units]: unknown unit(s) {', '.join(unknown)}; allowed: {', '.join(ROLES)}")
+        raise ConfigError(f"{where} [units]: unknown unit(s) {_names(unknown)}; allowed: {', '.join(ROLES)}")
     units = {}
     for role in ROLES:
         if role not in units_raw:
@@ -225,12 +298,19 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
         params = {}
         for name, value in u["parameters"].items():
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{where} [units.{role}.parameters].{name}: expected a number, got {value!r}")
+                raise ConfigError(f"{where} [units.{role}.parameters].{_name(name)}: expected a number, got {_show(value)}")
+            if not math.isfinite(value):
+                raise ConfigError(f"{where} [units.{role}.parameters].{_name(name)}: must be finite, got {value!r}")
             params[name] = float(value)
-        units[role] = UnitConfig(role, _path(base, u["fmu"], f"{where} [units.{role}].fmu", check_files), params)
+        fmu = _path(base, u["fmu"], f"{where} [units.{role}].fmu", check_files)
+        if check_files:
+            _check_fmu(fmu, f"{where} [units.{role}].fmu")
+        units[role] = UnitConfig(role, fmu, params)
 
     gm = _check(raw.get("ground_motion", {}), GROUND, f"{where} [ground_motion]")
     synth = _check(gm["synthetic"], SYNTHETIC, f"{where} [ground_motion.synthetic]")
+    _generated(check_synthetic, f"{where} [ground_motion.synthetic]", synth["duration"], synth["dt"],
+               synth["site"], synth["seed"], synth["vh_ratio"])
     at2: dict[str, Any] = {}
     record: dict[str, Any] = {}
     for table, schema in (("at2", AT2), ("record", RECORD)):
@@ -247,6 +327,8 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
     sine = _check(gm["sine"], SINE, f"{where} [ground_motion.sine]")
     if gm["source"] == "sine" and sine["case"] is None and (sine["amplitude"] is None or sine["frequency"] is None):
         raise ConfigError(f"{where} [ground_motion.sine]: give case = 1|2|3 or amplitude and frequency")
+    if gm["source"] == "sine" and sine["case"] is None:
+        _generated(check_sine, f"{where} [ground_motion.sine]", sine["amplitude"], sine["frequency"], sine["cycles"])
     ground = GroundMotionConfig(gm["source"], gm["components"], gm["pga_lateral_g"], synth, at2, sine, record)
 
     crit = _check(raw.get("criteria", {}), CRITERIA, f"{where} [criteria]")
@@ -261,5 +343,6 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
     return CosimConfig(path=path, step=float(sim["step"]), stop_time=None if stop is None else float(stop),
                        output_interval=float(sim["output_interval"]), settle_time=float(sim["settle_time"]),
                        units=units, ground_motion=ground, criteria=criteria,
-                       output_directory=_path(base, out["directory"], "", must_exist=False), plots=out["plots"],
+                       output_directory=_path(base, out["directory"], f"{where} [output].directory", must_exist=False),
+                       plots=out["plots"],
                        raw=raw)

@@ -7,13 +7,16 @@ loop. Messages the FMU logs are kept (``messages``) so that an error can name it
 from __future__ import annotations
 
 import ctypes
+import os
 import shutil
+import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import extract, platform, read_model_description, sharedLibraryExtension
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
@@ -38,16 +41,72 @@ class Refs:
         return len(self.names)
 
 
+def fmu_problem(path: Path | str) -> str | None:
+    """What makes ``path`` unusable as an FMI 2.0 co-simulation FMU on this platform, or None.
+
+    Cheap (reads the zip directory and modelDescription.xml, extracts nothing): a missing file,
+    a folder, a file that is not a zip archive, an archive without modelDescription.xml or with
+    an invalid one, a model-exchange-only FMU, or one without a binary for this platform."""
+    path = Path(path)
+    try:
+        if path.is_dir():
+            return "is a folder, not an FMU"
+        if not path.is_file():
+            return "FMU not found"
+        if not zipfile.is_zipfile(path):
+            return "not an FMU: not a zip archive (corrupt or truncated?)"
+        with zipfile.ZipFile(path) as zf:
+            names = set(zf.namelist())
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        return f"cannot read the FMU: {getattr(exc, 'strerror', None) or exc}"
+    if "modelDescription.xml" not in names:
+        return "not an FMU: the archive holds no modelDescription.xml"
+    try:
+        md = read_model_description(str(path))
+    except Exception as exc:  # fmpy raises bare Exceptions and lxml errors for a bad description
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        return f"invalid modelDescription.xml: {text[:300]}"
+    if md.fmiVersion != "2.0":
+        return f"FMI {md.fmiVersion}; this master runs FMI 2.0 co-simulation FMUs"
+    if md.coSimulation is None:
+        return "not a co-simulation FMU (no <CoSimulation> in modelDescription.xml)"
+    binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+    if binary not in names:
+        have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2 and
+                       not n.endswith("/")})
+        return (f"no binary for this platform ({platform}): {binary} is missing; "
+                f"the FMU has binaries for {', '.join(have) or 'no platform'}")
+    return None
+
+
 class FmuUnit:
     def __init__(self, path: Path | str, instance_name: str | None = None):
+        """Load and instantiate the FMU. A missing file is a FileNotFoundError, any other unusable
+        FMU an FmuError naming it; on every failure the extracted copy is removed."""
         self.path = Path(path)
-        if not self.path.is_file():
+        self._alive = False
+        self._unzip_dir: str | None = None
+        self.fmu = None
+        problem = fmu_problem(self.path)
+        if problem == "FMU not found":
             raise FileNotFoundError(f"FMU not found: {self.path}")
+        if problem:
+            raise FmuError(f"{self.path}: {problem}")
+        self.messages: list[str] = []
+        try:
+            self._load(instance_name)
+        except BaseException as exc:
+            self._discard()
+            if isinstance(exc, (FmuError, KeyboardInterrupt, SystemExit)):
+                raise
+            raise FmuError(f"{self.path}: cannot load the FMU: {exc}") from None
+
+    def _load(self, instance_name: str | None) -> None:
         self.model_description = read_model_description(str(self.path))
         self.name = instance_name or self.path.stem
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self._unzip_dir = extract(str(self.path))
-        self.messages: list[str] = []
+        self._unzip_dir = tempfile.mkdtemp(prefix=f"quakerail_{self.path.stem}_")
+        extract(str(self.path), self._unzip_dir)
 
         def _log(_env, _instance, status, category, message):
             text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
@@ -58,9 +117,13 @@ class FmuUnit:
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks = callbacks  # keep the ctypes callbacks alive
-        self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzip_dir,
-                             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-                             instanceName=self.name)
+        cwd = os.getcwd()
+        try:
+            self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzip_dir,
+                                 modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+                                 instanceName=self.name)
+        finally:
+            os.chdir(cwd)  # fmpy changes into the binaries folder and, if loading fails, stays there
         self._call(self.fmu.instantiate, "instantiate", callbacks=callbacks, loggingOn=True)
         self._component = self.fmu.component
         # fmpy's wrappers (fmu.fmi2SetReal ...) add a Python call and a status check per call; the
@@ -69,6 +132,23 @@ class FmuUnit:
         self._get = self.fmu._functions["fmi2GetReal"]
         self._step = self.fmu._functions["fmi2DoStep"]
         self._alive = True
+
+    def _discard(self) -> None:
+        """After a failed load: free what was made (instance, library) and the extracted copy."""
+        fmu, self.fmu = self.fmu, None
+        if fmu is not None:
+            try:
+                if getattr(fmu, "component", None):
+                    fmu.fmi2FreeInstance(fmu.component)
+                fmu.freeLibrary()
+            except Exception:
+                pass
+        self._remove_copy()
+
+    def _remove_copy(self) -> None:
+        unzip, self._unzip_dir = self._unzip_dir, None
+        if unzip is not None:
+            shutil.rmtree(unzip, ignore_errors=True)
 
     # -- helpers ----------------------------------------------------------------------------
     def _call(self, func, what: str, *args, **kwargs):
@@ -151,11 +231,13 @@ class FmuUnit:
         if self._alive:
             self._alive = False
             try:
-                self.fmu.terminate()
-            except FMICallException:
-                pass
-            self.fmu.freeInstance()
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+                try:
+                    self.fmu.terminate()
+                except FMICallException:
+                    pass
+                self.fmu.freeInstance()
+            finally:
+                self._remove_copy()
 
     def __enter__(self) -> "FmuUnit":
         return self

@@ -9,6 +9,7 @@ PGA equals the target; the vertical keeps its ratio to the lateral.
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -74,35 +75,78 @@ class GroundMotion:
 
 
 # -- PEER NGA-West2 AT2 --------------------------------------------------------------------
+#: The fourth line: NGA-West2 ``NPTS=  5437, DT=   .0050 SEC``; older NGA files (downloaded before
+#: NGA-West2) ``3000  0.0100  NPTS, DT``.
 _NPTS_DT = re.compile(r"NPTS\s*=\s*([0-9]+)\s*,?\s*DT\s*=\s*([-+0-9.Ee]+)", re.IGNORECASE)
+_OLD_NPTS_DT = re.compile(r"^\s*([0-9]+)\s+([-+0-9.Ee]+)\s+NPTS\s*,\s*DT\b", re.IGNORECASE)
 _HEADER_LINES = 4
+#: The third line states the units: NGA-West2 ``ACCELERATION TIME SERIES IN UNITS OF G``, older NGA
+#: ``ACCELERATION TIME HISTORY IN UNITS OF G`` (sometimes followed by filter corners). A shorter
+#: ``... IN G`` is read too. Any other unit is refused by name.
+_UNITS_OF = re.compile(r"\bUNITS\s+OF\s+([^\s,;]+)", re.IGNORECASE)
+_IN_UNIT = re.compile(r"\bIN\s+(?!UNITS\b)([^\s,;]+)", re.IGNORECASE)
+_OTHER_UNIT = re.compile(r"(?<![\w/])(GALS?|(?:CM|MM|M|IN|FT)/S(?:EC)?(?:\^?2|/S(?:EC)?|\*\*2)?)(?![\w/])",
+                         re.IGNORECASE)
+
+
+def _read_text(path: Path) -> str:
+    """The file's text (undecodable bytes replaced: they then fail as 'not a number' on their
+    line); a missing, unreadable or folder path is a GroundMotionError naming it."""
+    try:
+        return path.read_text(errors="replace")
+    except FileNotFoundError:
+        raise GroundMotionError(f"{path}: ground-motion file not found") from None
+    except IsADirectoryError:
+        raise GroundMotionError(f"{path}: is a folder, not a ground-motion file") from None
+    except (OSError, ValueError) as exc:
+        raise GroundMotionError(f"{path}: cannot read the ground-motion file: {getattr(exc, 'strerror', None) or exc}") from None
+
+
+def at2_units(line: str) -> str | None:
+    """The acceleration unit the AT2 units line states ('G' for PEER records), or None."""
+    match = _UNITS_OF.search(line) or _IN_UNIT.search(line) or _OTHER_UNIT.search(line)
+    if not match:
+        return None
+    return match.group(1).strip("().:").upper() or None
+
+
+def at2_header(line: str) -> tuple[str, str] | None:
+    """(NPTS, DT) as text from an AT2 fourth line, NGA-West2 or older NGA form; None if neither."""
+    match = _NPTS_DT.search(line) or _OLD_NPTS_DT.search(line)
+    return (match.group(1), match.group(2)) if match else None
 
 
 def read_at2(path: Path | str) -> tuple[float, np.ndarray]:
-    """Read a PEER NGA-West2 .AT2 file: (dt in s, acceleration in m/s2).
+    """Read a PEER NGA .AT2 file: (dt in s, acceleration in m/s2).
 
-    Layout: three free-text header lines (database, event/station/component, units), a fourth
-    with ``NPTS= n, DT= dt SEC``, then the n values in g, several per line.
+    Layout: three free-text header lines (database, event/station/component, units: acceleration
+    in units of g, the only unit read), a fourth with ``NPTS= n, DT= dt SEC`` (NGA-West2) or
+    ``n dt NPTS, DT`` (older NGA), then the n values in g, several per line.
     """
     path = Path(path)
-    try:
-        lines = path.read_text(errors="replace").splitlines()
-    except FileNotFoundError:
-        raise GroundMotionError(f"{path}: ground-motion file not found") from None
+    lines = _read_text(path).splitlines()
     if len(lines) < _HEADER_LINES:
         raise GroundMotionError(f"{path}: too short for an AT2 file (needs 4 header lines)")
-    if "G" not in lines[2].upper():
-        raise GroundMotionError(f"{path}:3: expected the units line (acceleration in units of g), got {lines[2]!r}")
-    match = _NPTS_DT.search(lines[3])
-    if not match:
-        raise GroundMotionError(f"{path}:4: expected 'NPTS= n, DT= dt SEC', got {lines[3]!r}")
-    npts = int(match.group(1))
+    unit = at2_units(lines[2])
+    if unit is None:
+        raise GroundMotionError(f"{path}:3: expected the units line ('ACCELERATION TIME SERIES IN UNITS OF G'), "
+                                f"got {lines[2].strip()!r}")
+    if unit != "G":
+        raise GroundMotionError(f"{path}:3: units {unit!r}, not g: AT2 records are read in units of g "
+                                f"('... IN UNITS OF G'); convert the record to g (line: {lines[2].strip()!r})")
+    header = at2_header(lines[3])
+    if header is None:
+        raise GroundMotionError(f"{path}:4: expected 'NPTS= n, DT= dt SEC' (or the older 'n dt NPTS, DT'), "
+                                f"got {lines[3]!r}")
+    npts = int(header[0])
     try:
-        dt = float(match.group(2))
+        dt = float(header[1])
     except ValueError:
-        raise GroundMotionError(f"{path}:4: DT is not a number: {match.group(2)!r}") from None
+        raise GroundMotionError(f"{path}:4: DT is not a number: {header[1]!r}") from None
     if not (dt > 0.0 and math.isfinite(dt)):
         raise GroundMotionError(f"{path}:4: DT must be a positive number of seconds, got {dt}")
+    if npts < 2:
+        raise GroundMotionError(f"{path}:4: NPTS={npts}: a record needs at least two samples")
     values: list[float] = []
     for lineno, line in enumerate(lines[_HEADER_LINES:], start=_HEADER_LINES + 1):
         for token in line.split():
@@ -133,10 +177,7 @@ def read_two_column(path: Path | str, time_tolerance: float = TIME_TOLERANCE) ->
     one step (then a zero sample at t = 0 is prepended: the ground at rest). Blank lines are
     allowed only at the end."""
     path = Path(path)
-    try:
-        lines = path.read_text(errors="replace").splitlines()
-    except FileNotFoundError:
-        raise GroundMotionError(f"{path}: ground-motion file not found") from None
+    lines = _read_text(path).splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
     if len(lines) < 2:
@@ -180,15 +221,11 @@ FORMATS = ("auto", "at2", "two-column")
 
 
 def detect_format(path: Path | str) -> str:
-    """'at2' when the fourth line holds the AT2 'NPTS= n, DT= dt' header, 'two-column' when the
-    first line holds two numbers; otherwise a GroundMotionError."""
+    """'at2' when the fourth line holds an AT2 header ('NPTS= n, DT= dt', or the older 'n dt NPTS,
+    DT'), 'two-column' when the first line holds two numbers; otherwise a GroundMotionError."""
     path = Path(path)
-    try:
-        with path.open(errors="replace") as fh:
-            head = [fh.readline() for _ in range(_HEADER_LINES)]
-    except FileNotFoundError:
-        raise GroundMotionError(f"{path}: ground-motion file not found") from None
-    if _NPTS_DT.search(head[3]):
+    head = (_read_head(path) + [""] * _HEADER_LINES)[:_HEADER_LINES]
+    if at2_header(head[3]):
         return "at2"
     tokens = head[0].replace(",", " ").split()
     if len(tokens) == 2:
@@ -199,6 +236,19 @@ def detect_format(path: Path | str) -> str:
             pass
     raise GroundMotionError(f"{path}: not a recognised ground-motion file: neither a PEER AT2 header "
                             f"('NPTS= n, DT= dt' on line 4) nor two numeric columns (time s, acceleration g) on line 1")
+
+
+def _read_head(path: Path, limit: int = 1 << 16) -> list[str]:
+    """The first header lines of a file (each read up to ``limit`` characters)."""
+    try:
+        with path.open(errors="replace") as fh:
+            return [fh.readline(limit) for _ in range(_HEADER_LINES)]
+    except FileNotFoundError:
+        raise GroundMotionError(f"{path}: ground-motion file not found") from None
+    except IsADirectoryError:
+        raise GroundMotionError(f"{path}: is a folder, not a ground-motion file") from None
+    except (OSError, ValueError) as exc:
+        raise GroundMotionError(f"{path}: cannot read the ground-motion file: {getattr(exc, 'strerror', None) or exc}") from None
 
 
 def read_record(path: Path | str, fmt: str = "auto") -> tuple[float, np.ndarray]:
@@ -284,16 +334,50 @@ def _clough_penzien(noise: np.ndarray, dt: float, site: Site) -> np.ndarray:
     return signal.lfilter(b, a, noise)
 
 
+#: Most samples a generated record (synthetic or sine) may hold: beyond it the arrays alone take
+#: gigabytes (a 30 s record at 3 us). The master resamples a record to its step anyway.
+MAX_GENERATED_SAMPLES = 10_000_000
+
+
+def check_synthetic(duration: float, dt: float, site: str = "medium", seed: int = 1,
+                    vh_ratio: float = DEFAULT_VH_RATIO) -> None:
+    """A GroundMotionError naming the first value :func:`synthetic` cannot use."""
+    if site not in SITES:
+        raise GroundMotionError(f"unknown site class {site!r}; known: {', '.join(SITES)}")
+    for name, value in (("duration", duration), ("dt", dt)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (value > 0 and math.isfinite(value)):
+            raise GroundMotionError(f"synthetic record: {name} must be a finite number > 0 s, got {value!r}")
+    if isinstance(vh_ratio, bool) or not isinstance(vh_ratio, numbers.Real) or not (vh_ratio >= 0 and math.isfinite(vh_ratio)):
+        raise GroundMotionError(f"synthetic record: vh_ratio must be a finite number >= 0, got {vh_ratio!r}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise GroundMotionError(f"synthetic record: seed must be an integer >= 0, got {seed!r}")
+    if dt > duration:
+        raise GroundMotionError(f"synthetic record: dt {dt:g} s is larger than the duration {duration:g} s")
+    if duration / dt + 1 > MAX_GENERATED_SAMPLES:
+        raise GroundMotionError(f"synthetic record: duration {duration:g} s at dt {dt:g} s is {duration / dt + 1:.3g} "
+                                f"samples, more than {MAX_GENERATED_SAMPLES:.0e}; use a larger dt")
+
+
+def check_sine(amplitude: float, frequency: float, cycles: float = 5.0, dt: float = 1e-3, tail: float = 1.0) -> None:
+    """A GroundMotionError naming the first value :func:`sine` cannot use."""
+    for name, value in (("amplitude", amplitude), ("frequency", frequency), ("cycles", cycles)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (value > 0 and math.isfinite(value)):
+            raise GroundMotionError(f"sine motion: {name} must be a finite number > 0, got {value!r}")
+    samples = (cycles / frequency + tail) / dt + 1
+    if not samples <= MAX_GENERATED_SAMPLES:
+        raise GroundMotionError(f"sine motion: {cycles:g} cycles at {frequency:g} Hz last {cycles / frequency:.3g} s, "
+                                f"{samples:.3g} samples at {dt:g} s, more than {MAX_GENERATED_SAMPLES:.0e}")
+
+
 def synthetic(duration: float = 30.0, dt: float = 0.005, site: str = "medium", seed: int = 1,
               vh_ratio: float = DEFAULT_VH_RATIO, pga_lateral_g: float = 0.3,
               rise: float | None = None, strong: float | None = None) -> GroundMotion:
     """A seeded two-component stochastic record: Clough-Penzien filtered white noise under a
     Jennings envelope; vertical from independent noise, filtered at higher frequencies, scaled to
     ``vh_ratio`` of the lateral PGA. Default rise and strong phase: 10 % and 40 % of the duration."""
-    if site not in SITES:
-        raise GroundMotionError(f"unknown site class {site!r}; known: {', '.join(SITES)}")
-    if not (duration > 0 and dt > 0 and vh_ratio >= 0 and pga_lateral_g > 0):
-        raise GroundMotionError("synthetic record needs duration > 0, dt > 0, vh_ratio >= 0, pga_lateral_g > 0")
+    check_synthetic(duration, dt, site, seed, vh_ratio)
+    if not (pga_lateral_g > 0 and math.isfinite(pga_lateral_g)):
+        raise GroundMotionError(f"synthetic record: pga_lateral_g must be > 0, got {pga_lateral_g!r}")
     rng = np.random.default_rng(seed)
     n = int(round(duration / dt)) + 1
     t = np.arange(n) * dt
@@ -304,6 +388,9 @@ def synthetic(duration: float = 30.0, dt: float = 0.005, site: str = "medium", s
                          base.omega_f * VERTICAL_FREQUENCY_FACTOR, base.zeta_f)
     lat = _clough_penzien(rng.standard_normal(n), dt, base) * env
     ver = _clough_penzien(rng.standard_normal(n), dt, vertical_site) * env
+    if not np.max(np.abs(lat)) > 0.0:
+        raise GroundMotionError(f"synthetic record (duration {duration:g} s, dt {dt:g} s): the lateral component "
+                                "is zero; give a duration of several steps")
     lat *= pga_lateral_g * G / np.max(np.abs(lat))
     ver *= vh_ratio * pga_lateral_g * G / max(np.max(np.abs(ver)), 1e-300)
     return GroundMotion(dt, lat, ver, f"synthetic-{site}-seed{seed}")
@@ -318,8 +405,7 @@ def sine(amplitude: float, frequency: float, cycles: float = 5.0, dt: float = 1e
          tail: float = 1.0) -> GroundMotion:
     """Lateral ground displacement A sin(2 pi f t) for ``cycles`` cycles, as acceleration
     -A (2 pi f)^2 sin(2 pi f t); zero vertical motion and zero after the last cycle (plus ``tail``)."""
-    if not (amplitude > 0 and frequency > 0 and cycles > 0):
-        raise GroundMotionError("sine motion needs amplitude > 0, frequency > 0, cycles > 0")
+    check_sine(amplitude, frequency, cycles, dt, tail)
     end = cycles / frequency
     n = int(round((end + tail) / dt)) + 1
     t = np.arange(n) * dt

@@ -20,6 +20,7 @@ import math
 import shutil
 import time as wallclock
 from dataclasses import dataclass
+from decimal import ROUND_FLOOR, Decimal
 from pathlib import Path
 
 import numba
@@ -78,6 +79,23 @@ def build_ground_motion(cfg: GroundMotionConfig) -> GroundMotion | None:
     return gm
 
 
+def floor_significant(x: float, digits: int = 2) -> str:
+    """``x`` > 0 rounded down to ``digits`` significant digits, as text: advice of a bound that
+    must not be exceeded (1.08e-4 -> '0.0001', never '0.00011')."""
+    d = Decimal(repr(float(x)))
+    exponent = d.adjusted() - digits + 1
+    down = d.quantize(Decimal(1).scaleb(exponent), rounding=ROUND_FLOOR)
+    return f"{float(down):g}"
+
+
+def check_stop_time(value: float, step: float, where: str) -> None:
+    """A stop time must be finite, > 0 and at least one step; else a ConfigError naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not value > 0:
+        raise ConfigError(f"{where}: must be a finite time > 0 s, got {value!r}")
+    if value < step:
+        raise ConfigError(f"{where}: {value!r} s is shorter than one step ({step:g} s)")
+
+
 @numba.njit(cache=True)
 def first_out_of_bounds(values, index, bound):
     for k in range(index.shape[0]):
@@ -106,11 +124,14 @@ class Master:
         ``unit_factory`` replaces FMU loading (see System)."""
         self.config = config
         self.h = config.step
+        if stop_time is not None:
+            check_stop_time(stop_time, config.step, f"{config.path}: stop time")
         self.ground = ground if ground is not None else build_ground_motion(config.ground_motion)
+        self._stop_time = stop_time if stop_time is not None else config.stop_time
+        self._duration()  # 'auto' without a record, or a record shorter than a step: refused before any FMU loads
         self.system = System(config.units) if unit_factory is None else System(config.units, unit_factory)
         try:
             _check_overrides(self.system, config)
-            self._stop_time = stop_time if stop_time is not None else config.stop_time
             self._initialise()
         except Exception:
             self.system.close()
@@ -172,7 +193,8 @@ class Master:
                 f"{self.config.path}: step {self.h:g} s is too large for the lateral creep damping "
                 f"({c.max():.3g} N.s/m at {speed:g} m/s) on the {mass:.1f} kg lateral rail mode: h c / M = {ratio:.2f} "
                 f"> {CREEP_STABILITY_LIMIT} (Zhai's explicit method rings there). Use [simulation].step <= "
-                f"{CREEP_STABILITY_LIMIT * mass / c.max():.2g} s, or a higher running_speed (c falls as 1/V).")
+                f"{floor_significant(CREEP_STABILITY_LIMIT * mass / c.max())} s, or a higher running_speed "
+                "(c falls as 1/V).")
         return ratio
 
     def _seat_wheelsets(self, p0: np.ndarray, fz_idx: np.ndarray) -> np.ndarray:
@@ -212,6 +234,9 @@ class Master:
         if self.ground is None:
             raise ConfigError(f"{self.config.path} [simulation].stop_time: 'auto' needs a ground motion record; "
                               "give a time in s")
+        if not self.ground.duration >= self.h:
+            raise ConfigError(f"{self.config.path} [simulation].stop_time: 'auto' ends with the record "
+                              f"({self.ground.name}, {self.ground.duration:g} s), shorter than one step ({self.h:g} s)")
         return self.ground.duration
 
     def run(self, progress: bool = True) -> tuple[HistoryRecorder, CriteriaRecorder, dict]:

@@ -7,10 +7,37 @@ from orchestrator.config import ConfigError, load_config
 
 REPO = Path(__file__).resolve().parent.parent
 
+#: The least modelDescription.xml fmpy accepts: what the scenario loader checks of an FMU file
+#: (zip, description, a binary for this platform) without loading it.
+STUB_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Stub" guid="{00000000-0000-0000-0000-000000000000}">
+  <CoSimulation modelIdentifier="Stub"/>
+  <ModelVariables>
+    <ScalarVariable name="x" valueReference="0" causality="parameter" variability="fixed"><Real start="0"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure/>
+</fmiModelDescription>
+"""
+
+
+def stub_fmu(path: Path, description: str | None = STUB_DESCRIPTION, platform: str | None = None) -> Path:
+    """A structurally valid FMU archive (its binary is not a library: it passes the scenario
+    checks, not loading). ``description=None`` leaves modelDescription.xml out; ``platform``
+    names the binaries folder (default: this platform's)."""
+    import zipfile
+
+    from fmpy import platform as here, sharedLibraryExtension
+
+    with zipfile.ZipFile(path, "w") as zf:
+        if description is not None:
+            zf.writestr("modelDescription.xml", description)
+        zf.writestr(f"binaries/{platform or here}/Stub{sharedLibraryExtension}", b"not a library")
+    return path
+
 
 def write(tmp_path: Path, text: str) -> Path:
     for name in ("vehicle", "track_bridge", "contact"):
-        (tmp_path / f"{name}.fmu").write_bytes(b"")
+        stub_fmu(tmp_path / f"{name}.fmu")
     body = """
 [units.vehicle]
 fmu = "vehicle.fmu"
@@ -71,3 +98,107 @@ def test_missing_fmu_and_missing_role(tmp_path):
     path.write_text(path.read_text().replace('[units.contact]\nfmu = "contact.fmu"\n', ""))
     with pytest.raises(ConfigError, match=r"\[units.contact\]: missing"):
         load_config(path)
+
+
+# -- bad input that used to end in a traceback (issue 10) ----------------------------------
+def write_raw(tmp_path: Path, head: str, tail: str = "") -> Path:
+    """A scenario with ``head`` at the root (before any table header) and ``tail`` after the units."""
+    path = write(tmp_path, tail)
+    path.write_text(head + "\n" + path.read_text())
+    return path
+
+
+@pytest.mark.parametrize("head, tail, pattern", [
+    ("simulation = 5", "", r"cosim.toml \[simulation\]: expected a table \(keys step, .*\), got 5"),
+    ("ground_motion = 'x'", "", r"cosim.toml \[ground_motion\]: expected a table .*, got 'x'"),
+    ("criteria = [1, 2]", "", r"cosim.toml \[criteria\]: expected a table .*, got \[1, 2\]"),
+    ("output = true", "", r"cosim.toml \[output\]: expected a table .*, got True"),
+    ("", "[ground_motion]\nsynthetic = 5\n", r"\[ground_motion\].synthetic: expected dict, got 5"),
+])
+def test_a_table_given_as_a_scalar_is_named(tmp_path, head, tail, pattern):
+    with pytest.raises(ConfigError, match=pattern):
+        load_config(write_raw(tmp_path, head, tail))
+
+
+def test_a_unit_given_as_a_scalar_is_named(tmp_path):
+    path = tmp_path / "cosim.toml"
+    path.write_text("[units]\nvehicle = 3\n")
+    with pytest.raises(ConfigError, match=r"cosim.toml \[units.vehicle\]: expected a table \(keys fmu, parameters\), got 3"):
+        load_config(path)
+
+
+def test_non_utf8_scenario_and_a_folder_as_scenario(tmp_path):
+    path = write(tmp_path, "[output]\ndirectory = 'runs/caf\xe9'\n")
+    path.write_bytes(path.read_text().encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"cosim.toml: not valid TOML: not UTF-8 text \(byte 0xe9 at offset \d+\)"):
+        load_config(path)
+    (tmp_path / "folder.toml").mkdir()
+    with pytest.raises(ConfigError, match=r"folder.toml: is a folder, not a scenario file"):
+        load_config(tmp_path / "folder.toml")
+
+
+def test_a_folder_given_as_fmu_or_record_is_named(tmp_path):
+    (tmp_path / "fmus").mkdir()
+    path = write(tmp_path, "")
+    path.write_text(path.read_text().replace('fmu = "contact.fmu"', 'fmu = "fmus"'))
+    with pytest.raises(ConfigError, match=r"\[units.contact\].fmu: is a folder, not a file: .*fmus"):
+        load_config(path)
+    path = write(tmp_path, "[ground_motion]\nsource = 'record'\n[ground_motion.record]\nlateral = 'fmus'\n")
+    with pytest.raises(ConfigError, match=r"\[ground_motion.record\].lateral: is a folder, not a file: .*fmus"):
+        load_config(path)
+
+
+@pytest.mark.parametrize("kind, pattern", [
+    ("junk", r"\[units.contact\].fmu: .*contact.fmu: not an FMU: not a zip archive"),
+    ("no description", r"\[units.contact\].fmu: .*contact.fmu: not an FMU: the archive holds no modelDescription.xml"),
+    ("bad description", r"\[units.contact\].fmu: .*contact.fmu: invalid modelDescription.xml"),
+    ("other platform", r"\[units.contact\].fmu: .*contact.fmu: no binary for this platform \(\w+\): "
+                       r"binaries/\w+/Stub\.\w+ is missing; the FMU has binaries for darwin64"),
+])
+def test_a_corrupt_fmu_is_named_at_load(tmp_path, kind, pattern):
+    path = write(tmp_path, "")
+    fmu = tmp_path / "contact.fmu"
+    if kind == "junk":
+        fmu.write_bytes(b"PK\x03\x04 truncated")
+    elif kind == "no description":
+        stub_fmu(fmu, description=None)
+    elif kind == "bad description":
+        stub_fmu(fmu, description="<fmiModelDescription")
+    else:
+        stub_fmu(fmu, platform="darwin64")
+    with pytest.raises(ConfigError, match=pattern):
+        load_config(path)
+    assert load_config(path, check_files=False).units["contact"].fmu == fmu.resolve()  # content not checked
+
+
+@pytest.mark.parametrize("text, pattern", [
+    ("[ground_motion.synthetic]\nseed = -1\n", r"\[ground_motion.synthetic\].seed: must be >= 0, got -1"),
+    ("[ground_motion.synthetic]\nduration = 5.0\ndt = 10.0\n",
+     r"\[ground_motion.synthetic\]: synthetic record: dt 10 s is larger than the duration 5 s"),
+    ("[ground_motion.synthetic]\nduration = 30.0\ndt = 1e-9\n",
+     r"\[ground_motion.synthetic\]: synthetic record: duration 30 s at dt 1e-09 s is 3e\+10 samples"),
+    ("[ground_motion]\nsource = 'sine'\n[ground_motion.sine]\namplitude = 0.1\nfrequency = 1e-9\n",
+     r"\[ground_motion.sine\]: sine motion: 5 cycles at 1e-09 Hz"),
+    ("[simulation]\nstop_time = 1e-6\n", r"\[simulation\].stop_time: 1e-06 s is shorter than one step \(0.0001 s\)"),
+    ("[units.vehicle.parameters]\nm_car = nan\n", r"\[units.vehicle.parameters\].m_car: must be finite, got nan"),
+    ("[simulation]\n\"step\\nsize\" = 1\n", r"\[simulation\]: unknown key\(s\) 'step\\nsize'; allowed"),
+])
+def test_values_that_cannot_run_are_refused_at_load(tmp_path, text, pattern):
+    path = write(tmp_path, text)
+    if "[units.vehicle.parameters]" in text:  # the vehicle's table is written above: merge into it
+        path.write_text(path.read_text().replace(text, "").replace('fmu = "vehicle.fmu"\n',
+                                                                     'fmu = "vehicle.fmu"\nparameters = { m_car = nan }\n'))
+    with pytest.raises(ConfigError, match=pattern) as info:
+        load_config(path)
+    assert "\n" not in str(info.value)
+
+
+def test_defaults_are_each_callers_own():
+    """A table or list default (e.g. [ground_motion].sine = {}) is copied, so that a caller of
+    _check (the scenario and study loaders) changing its result cannot change the schema."""
+    from orchestrator.config import CRITERIA, GROUND, _check
+
+    out = _check({}, GROUND, "x")
+    out["sine"]["amplitude"] = 1.0
+    _check({}, CRITERIA, "x")["verdict"].append("wobble")
+    assert GROUND["sine"].default == {} and CRITERIA["verdict"].default == ["uplift", "lateral"]

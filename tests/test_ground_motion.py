@@ -1,6 +1,7 @@
 """Ground motion sources: AT2 and two-column reading and validation, scaling, resampling,
 generator, sine cases; the paper's real records when ../shared/records is present."""
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -253,3 +254,90 @@ def test_real_records_pair_with_their_verticals():
     gm = from_files(RECORDS / "RSN1633_ABBAR--L.AT2", RECORDS / "RSN1633_ABBAR--V.AT2")
     assert gm.lateral.size == gm.vertical.size == 2676  # the vertical, 5 points shorter, padded with zeros
     assert gm.pga_vertical_g / gm.pga_lateral_g == pytest.approx(0.538 / 0.5146, rel=1e-3)
+
+
+# -- AT2 units and header forms (issue 10, item 7) --------------------------------------------
+def at2_with(path, units_line, header_line, values=(0.0, 0.1, -0.2, 0.05)):
+    body = "  ".join(f"{v: .7E}" for v in values)
+    path.write_text("PEER NGA STRONG MOTION DATABASE RECORD\nEvent, station, 090\n"
+                    f"{units_line}\n{header_line}\n{body}\n")
+    return path
+
+
+@pytest.mark.parametrize("units_line", [
+    "ACCELERATION TIME SERIES IN UNITS OF G",                      # NGA-West2
+    "ACCELERATION TIME HISTORY IN UNITS OF G",                     # older NGA
+    "ACCELERATION TIME HISTORY IN UNITS OF G. FILTER POINTS: HP=0.1 Hz LP=25.0 Hz",
+    "acceleration time series in units of g   ",
+    "ACCELERATION IN G",
+])
+def test_at2_units_of_g_are_read(tmp_path, units_line):
+    dt, acc = read_at2(at2_with(tmp_path / "a.AT2", units_line, "NPTS=    4, DT=   .0100 SEC"))
+    np.testing.assert_allclose(acc, np.array([0.0, 0.1, -0.2, 0.05]) * G)
+
+
+@pytest.mark.parametrize("units_line, unit", [
+    ("ACCELERATION TIME SERIES IN UNITS OF GAL", "GAL"),
+    ("ACCELERATION TIME HISTORY IN UNITS OF CM/S2", "CM/S2"),
+    ("ACCELERATION IN CM/SEC/SEC", "CM/SEC/SEC"),
+    ("ACCELERATION TIME HISTORY, GAL", "GAL"),                     # no 'units of' phrase: the unit found
+    ("ACCELERATION (M/S2)", "M/S2"),
+    ("VELOCITY TIME SERIES IN UNITS OF CM/S", "CM/S"),             # a .VT2 file given as a record
+])
+def test_at2_other_units_are_refused_by_name(tmp_path, units_line, unit):
+    path = at2_with(tmp_path / "a.AT2", units_line, "NPTS=    4, DT=   .0100 SEC")
+    with pytest.raises(GroundMotionError, match=rf"a.AT2:3: units '{re.escape(unit)}', not g"):
+        read_at2(path)
+
+
+@pytest.mark.parametrize("units_line", ["GILROY ARRAY #1 STRONG MOTION", "ACCELERATION TIME SERIES", "",
+                                        "ACCELERATION IN UNITS G"])
+def test_at2_units_line_without_units_is_refused(tmp_path, units_line):
+    """The old check passed any line with the letter G in it."""
+    path = at2_with(tmp_path / "a.AT2", units_line, "NPTS=    4, DT=   .0100 SEC")
+    with pytest.raises(GroundMotionError, match=r"a.AT2:3: expected the units line \('ACCELERATION TIME SERIES IN UNITS OF G'\)"):
+        read_at2(path)
+
+
+@pytest.mark.parametrize("header_line", ["4    0.0100    NPTS, DT", "   4  .01  NPTS, DT, SEC", "4 1.0E-02 npts, dt"])
+def test_at2_old_nga_header_is_read(tmp_path, header_line):
+    path = at2_with(tmp_path / "old.AT2", "ACCELERATION TIME HISTORY IN UNITS OF G", header_line)
+    assert detect_format(path) == "at2"
+    dt, acc = read_at2(path)
+    assert dt == pytest.approx(0.01) and acc.size == 4
+    assert from_files(path).duration == pytest.approx(0.03)
+
+
+@pytest.mark.parametrize("header_line, npts", [("NPTS=    0, DT=   .0100 SEC", 0), ("0    0.0100    NPTS, DT", 0),
+                                               ("NPTS=    1, DT=   .0100 SEC", 1)])
+def test_at2_with_fewer_than_two_points_is_refused(tmp_path, header_line, npts):
+    path = at2_with(tmp_path / "a.AT2", "ACCELERATION TIME SERIES IN UNITS OF G", header_line, values=[0.1] * npts)
+    with pytest.raises(GroundMotionError, match=rf"a.AT2:4: NPTS={npts}: a record needs at least two samples"):
+        from_files(path)
+
+
+def test_a_folder_or_undecodable_bytes_as_a_record_are_named(tmp_path):
+    folder = tmp_path / "rec.AT2"
+    folder.mkdir()
+    for reader in (read_at2, read_two_column, from_files, detect_format):
+        with pytest.raises(GroundMotionError, match=r"rec.AT2: is a folder, not a ground-motion file"):
+            reader(folder)
+    path = write_at2(tmp_path / "b.AT2", [0.0, 0.1, 0.2])
+    path.write_bytes(path.read_bytes().replace(b"Station X", b"Station \xe9").replace(b" 1.0000000E-01", b" \xff\xfe"))
+    with pytest.raises(GroundMotionError, match="b.AT2:5: not a number: '\ufffd\ufffd'"):
+        read_at2(path)
+    latin = write_at2(tmp_path / "c.AT2", [0.0, 0.1, 0.2])
+    latin.write_bytes(latin.read_bytes().replace(b"Station X", b"Station \xe9"))  # a latin-1 station name
+    assert read_at2(latin)[1].size == 3
+
+
+def test_synthetic_seed_dt_and_size_are_checked():
+    with pytest.raises(GroundMotionError, match=r"seed must be an integer >= 0, got -1"):
+        synthetic(seed=-1)
+    with pytest.raises(GroundMotionError, match=r"dt 10 s is larger than the duration 5 s"):
+        synthetic(duration=5.0, dt=10.0)
+    with pytest.raises(GroundMotionError, match=r"more than 1e\+07; use a larger dt"):
+        synthetic(duration=30.0, dt=1e-9)
+    assert synthetic(duration=1.0, dt=0.5, seed=np.int64(2)).lateral.size == 3  # numpy integers are seeds too
+    with pytest.raises(GroundMotionError, match=r"sine motion: frequency must be a finite number > 0, got inf"):
+        sine(0.1, math.inf)
