@@ -137,7 +137,8 @@ def run(out: Path, quick: bool = False, scenario: Path = DEFAULT_SCENARIO) -> Se
                                     "found at both steps", False, "issue 9 item 6"))
     text = ("Self-convergence in the communication step h of the co-simulation (all three units step with h). "
             f"Runs at h = {base.step:g} s and its halves; peak quantities are per-step peaks (the criteria "
-            "recorder sees every step). " + " ".join(text_runs) + ".")
+            "recorder sees every step, so the peak wheel load includes the impacts of landing wheels, which the "
+            "5 ms time history samples only). " + "; ".join(text_runs) + ".")
     return Section("Convergence in the time step", tuple(checks), text)
 
 

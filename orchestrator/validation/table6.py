@@ -62,8 +62,24 @@ QUICK_TOLERANCE = 0.02    # g, the first look (twice the full study's bracket)
 DAMPING = (0.02, 0.05)
 
 
-def scenario_text() -> str:
+#: the car sets compared: the default (Table 1 with the two readings of car_jin2016.toml) and
+#: Table 1 exactly as printed (car_jin2016_printed.toml, as FMU parameter overrides)
+CARS = ("default", "printed")
+
+
+def car_overrides(car: str) -> dict[str, float]:
+    if car == "default":
+        return {}
+    if car == "printed":
+        from subsystems.vehicle.parameters import PRINTED_FILE, overrides_of
+
+        return overrides_of(PRINTED_FILE)
+    raise ValueError(f"unknown car set {car!r}; known: {', '.join(CARS)}")
+
+
+def scenario_text(car: str = "default") -> str:
     fmus = ROOT / "fmus"
+    extra = "".join(f"{k} = {v!r}\n" for k, v in car_overrides(car).items())
     return f"""# Table 6 scenario (orchestrator/validation/table6.py): written by the validation, do not edit.
 [simulation]
 step = {STEP!r}
@@ -74,7 +90,7 @@ fmu = "{fmus / 'vehicle.fmu'}"
 [units.vehicle.parameters]
 running_speed = {RUNNING_SPEED!r}
 x0 = {X0!r}
-[units.track_bridge]
+{extra}[units.track_bridge]
 fmu = "{fmus / 'track_bridge.fmu'}"
 [units.contact]
 fmu = "{fmus / 'contact.fmu'}"
@@ -121,9 +137,9 @@ def sdof_peak_ratio(dt: float, ag: np.ndarray, frequency: float, damping: float,
 
 
 # -- the study -------------------------------------------------------------------------------
-def _studies(out: Path, records: Path, quick: bool, workers: int) -> list[Path]:
+def _studies(out: Path, records: Path, quick: bool, workers: int, car: str = "default") -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    (out / "scenario.toml").write_text(scenario_text())
+    (out / "scenario.toml").write_text(scenario_text(car))
     ids = QUICK_IDS if quick else tuple(r[0] for r in RECORDS)
     tolerance = QUICK_TOLERANCE if quick else SEARCH["tolerance"]
     paths = []
@@ -148,14 +164,30 @@ def _lateral_frequency(results) -> float | None:
     return None
 
 
-def run(out: Path, records: Path, quick: bool = False, workers: int | None = None) -> Section:
-    """Run (or resume) the Table 6 studies into ``out`` and compare with the paper."""
+def run(out: Path, records: Path, quick: bool = False, workers: int | None = None,
+        cars: tuple[str, ...] | None = None) -> Section:
+    """Run (or resume) the Table 6 studies into ``out`` and compare with the paper: the default
+    car in ``out``, the printed car (not in quick mode) in ``out/printed``."""
+    out, records = Path(out).resolve(), Path(records).resolve()
+    cars = cars or (("default",) if quick else CARS)
+    checks, plots, summaries = [], [], []
+    f_lat = None
+    for car in cars:
+        folder = out if car == "default" else out / car
+        c, p, f_lat, summary = _compare(folder, records, quick, workers or 1, car)
+        checks += c
+        plots += p
+        summaries.append(summary)
+    return Section("Table 6 on four of the paper's records", tuple(summaries + checks), _text(quick, f_lat),
+                   tuple(plots))
+
+
+def _compare(out: Path, records: Path, quick: bool, workers: int, car: str):
     from orchestrator.ground_motion import from_files
     from orchestrator.ida import load_study, run_study, table
 
-    out, records = Path(out).resolve(), Path(records).resolve()
-    workers = workers or 1
-    results = [run_study(load_study(p), progress=False) for p in _studies(out, records, quick, workers)]
+    label = "" if car == "default" else f" [{car} car]"
+    results = [run_study(load_study(p), progress=False) for p in _studies(out, records, quick, workers, car)]
     rows = {}
     for res in results:
         for row in table(res):
@@ -177,24 +209,25 @@ def run(out: Path, records: Path, quick: bool = False, workers: int | None = Non
                 key = f"{q}_{tag}_g"
                 if key in r:
                     entry[f"{q}_{tag}"] = r[key]
-                    checks.append(Check(f"ID {rid} ({name}): {q} ({tag.replace('LV', 'L+V')})", r[key],
+                    checks.append(Check(f"ID {rid} ({name}){label}: {q} ({tag.replace('LV', 'L+V')})", r[key],
                                         paper[f"{q}_{tag}"], "g", "", None, SOURCE))
         if "PDA_V_over_L" in r:
             entry["PDA_V_over_L"] = r["PDA_V_over_L"]
-            checks.append(Check(f"ID {rid}: vertical / lateral PDA at the L+V derailment", r["PDA_V_over_L"],
+            checks.append(Check(f"ID {rid}{label}: vertical / lateral PDA at the L+V derailment", r["PDA_V_over_L"],
                                 paper["PDA_V_over_L"], "1", "", None, SOURCE))
         if "DIG_L_g" in r:
             at_dig = r["runs"][("L", r["DIG_L_g"])]
             entry["PDA_over_PGA"] = r["DID_L_g"] / r["DIG_L_g"]
+            car_label = label
             for key, label in (("pda_lateral_relative_before_derailment_g", "beneath the car, relative to the ground"),
                                ("pda_lateral_midspan_before_derailment_g", "midspan of span 16, absolute")):
                 if at_dig.get(key) is not None:
                     entry[key] = at_dig[key]
-                    checks.append(Check(f"ID {rid}: DID (L) read {label}", at_dig[key], paper["DID_L"], "g", "",
+                    checks.append(Check(f"ID {rid}{car_label}: DID (L) read {label}", at_dig[key], paper["DID_L"], "g", "",
                                         None, SOURCE))
-            checks.append(Check(f"ID {rid}: PDA/PGA at DIG (L)", entry["PDA_over_PGA"], paper["DID_L"] / paper["DIG_L"],
+            checks.append(Check(f"ID {rid}{car_label}: PDA/PGA at DIG (L)", entry["PDA_over_PGA"], paper["DID_L"] / paper["DIG_L"],
                                 "1", "", None, f"{SOURCE}: DID/DIG (L)"))
-        if f_lat:
+        if f_lat and car == "default":  # a property of record and bridge, not of the car
             for zeta in DAMPING:
                 ratio = sdof_peak_ratio(gm.dt, gm.lateral, f_lat, zeta, crossing)
                 entry[f"sdof_{zeta:g}"] = ratio
@@ -203,18 +236,33 @@ def run(out: Path, records: Path, quick: bool = False, workers: int | None = Non
                                     None, "1", "", None, "computed from the record (lsim, first-order hold)"))
         entry["pga_record_g"] = pga / 9.80665
         table_rows.append(entry)
-    (out / "table6_comparison.json").write_text(json.dumps({"lateral_frequency_Hz": f_lat, "rows": table_rows,
-                                                            "paper": PAPER_TABLE6}, indent=2) + "\n")
+    (out / "table6_comparison.json").write_text(json.dumps({"car": car, "lateral_frequency_Hz": f_lat,
+                                                            "rows": table_rows, "paper": PAPER_TABLE6},
+                                                           indent=2) + "\n")
     plots = _plot(out, table_rows, f_lat)
-    return Section("Table 6 on four of the paper's records", tuple(checks), _text(quick, f_lat), tuple(plots))
+    return checks, plots, f_lat, _summary(table_rows, car)
+
+
+def _summary(rows: list[dict], car: str) -> Check:
+    """One row per car: the mean ratio of our DIG and DID (L) to the paper's over the records."""
+    dig = [r["DIG_L"] / PAPER_TABLE6[r["id"]]["DIG_L"] for r in rows if "DIG_L" in r]
+    did = [r["DID_L"] / PAPER_TABLE6[r["id"]]["DID_L"] for r in rows if "DID_L" in r]
+    if not dig:
+        return Check(f"{car} car: no record derailed below the search maximum", float("nan"), None, "1", "", None,
+                     SOURCE)
+    text = (f"{car} car: mean of DIG/DIG_paper (L) over {len(dig)} records (per record "
+            f"{', '.join(f'{x:.2f}' for x in dig)}); DID/DID_paper {', '.join(f'{x:.2f}' for x in did)}, "
+            f"mean {np.mean(did):.2f}")
+    return Check(text, float(np.mean(dig)), 1.0, "1", "", None, SOURCE)
 
 
 def _text(quick: bool, f_lat: float | None) -> str:
     tol = QUICK_TOLERANCE if quick else SEARCH["tolerance"]
     return (
         "Incremental dynamic analysis (hunt and fill on the lateral PGA, bracket "
-        f"{tol:g} g{', quick: records 1 and 8, lateral case only' if quick else ''}) of the default car, bridge "
-        "and contact on four of the paper's Table 4 records (one horizontal component each, as listed "
+        f"{tol:g} g{', quick: records 1 and 8, lateral case only' if quick else ''}) of the default car "
+        f"{'' if quick else '(and, rows marked [printed car], of Table 1 exactly as printed) '}on the default bridge "
+        "and contact, on four of the paper's Table 4 records (one horizontal component each, as listed "
         "in the records' MANIFEST; it may not be the component the paper used). Both components are "
         "scaled by one factor (the paper's section 5). Scenario, chosen once for every record: "
         f"{RUNNING_SPEED:g} m/s, wheelset 1 at {X0:g} m when the record starts, the run ends when the record "
@@ -292,8 +340,11 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help=f"records {QUICK_IDS}, lateral only, "
                         f"bracket {QUICK_TOLERANCE} g")
     parser.add_argument("--workers", type=int, default=None, help="dask workers (default 1)")
+    parser.add_argument("--car", choices=CARS + ("both",), default=None,
+                        help="car set(s) (default: both, quick: default only)")
     args = parser.parse_args(argv)
-    section = run(args.out, args.records, args.quick, args.workers)
+    cars = None if args.car is None else (CARS if args.car == "both" else (args.car,))
+    section = run(args.out, args.records, args.quick, args.workers, cars)
     print(section.text, "\n")
     for c in section.checks:
         ref = "" if c.reference is None else f"{c.reference:.3f}"
