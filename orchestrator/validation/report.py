@@ -17,6 +17,7 @@ from __future__ import annotations
 import datetime as _dt
 import importlib
 import math
+import os
 import shutil
 import subprocess
 import traceback
@@ -58,7 +59,7 @@ def section_markdown(section: Section, folder: Path) -> str:
     lines.append("")
     for p in section.plots:
         p = Path(p)
-        rel = p.relative_to(folder) if p.is_absolute() and folder in p.parents else p
+        rel = Path(os.path.relpath(p, folder)) if p.is_absolute() else p
         lines.append(f"![{rel.stem}]({rel.as_posix()})")
     if section.plots:
         lines.append("")
@@ -87,7 +88,9 @@ def claim_folder(out: Path, force: bool) -> None:
 
 
 def run_sections(out: Path, names: tuple[str, ...], quick: bool, records: Path | None,
-                 workers: int | None = None, log=print) -> list[Section]:
+                 workers: int | None = None, log=print, studies: Path | None = None) -> list[Section]:
+    """Run the named sections into ``out/<name>``; ``studies`` keeps the Table 6 studies in a
+    folder of their own (resumed there: finished runs are not redone)."""
     sections = []
     for name in names:
         if name == "table6" and records is None:
@@ -97,6 +100,8 @@ def run_sections(out: Path, names: tuple[str, ...], quick: bool, records: Path |
         try:
             module = importlib.import_module(f"orchestrator.validation.{name}")
             sub = out / name
+            if name == "table6" and studies is not None:
+                sub = Path(studies)
             if name == "table6":
                 section = module.run(sub, records=records, quick=quick, workers=workers)
             else:
@@ -129,13 +134,14 @@ def write_report(out: Path, sections: list[Section], quick: bool, records: Path 
 
 
 def validate(out: Path, records: Path | None = None, quick: bool = False, only: tuple[str, ...] = SECTIONS,
-             force: bool = False, workers: int | None = None, log=print) -> tuple[Path, bool]:
+             force: bool = False, workers: int | None = None, log=print,
+             studies: Path | None = None) -> tuple[Path, bool]:
     bad = [n for n in only if n not in SECTIONS]
     if bad:
         raise ValueError(f"unknown validation section(s) {', '.join(bad)}; known: {', '.join(SECTIONS)}")
     if records is not None and not Path(records).is_dir():
         raise FileNotFoundError(f"--records {records}: not a folder")
     claim_folder(out, force)
-    sections = run_sections(out, tuple(only), quick, records, workers, log)
+    sections = run_sections(out, tuple(only), quick, records, workers, log, studies)
     report = write_report(out, sections, quick, records)
     return report, all(s.passed for s in sections)

@@ -65,6 +65,7 @@ class CaseResult:
     peak_uplift_ws1_m: float
     peak_lateral_m: float       # lateral wheel-rail displacement, any wheel, every step
     lateral_exceeded: bool
+    peak_fz_step_ws1_N: float   # wheelset 1, largest wheel load at any step (landing impacts included)
     derailed: bool
     criterion: str | None
     derail_time_s: float | None
@@ -167,6 +168,7 @@ def run_case(case: int, track: str = "plain track", vehicle_parameters: dict[str
         fz_left=col("ws1.L.Fz").copy(), fz_right=col("ws1.R.Fz").copy(),
         peak_uplift_m=float(recorder.peak[UPLIFT].max()), peak_uplift_ws1_m=float(recorder.peak[UPLIFT, :2].max()),
         peak_lateral_m=float(recorder.peak[LATERAL].max()), lateral_exceeded=bool(recorder.first_time[LATERAL] >= 0),
+        peak_fz_step_ws1_N=float(recorder.fz_max[:2].max()),
         derailed=verdict.derailed, criterion=verdict.criterion, derail_time_s=verdict.time, wall_s=info["wall_time_s"])
 
 
@@ -236,6 +238,9 @@ def checks_of(r: CaseResult, judged: bool) -> list[Check]:
             Check(f"{name}: peak lateral wheel-rail displacement", r.peak_lateral_m * 1e3, None, "mm", "", None,
                   "Jin et al. 2016, section 2.4 (limit 94 mm)"),
         ]
+    rows.append(Check(f"{name}: peak wheel load of wheelset 1 at any step (landing impacts, which the 5 ms "
+                      "output and the paper's plots sample only)", r.peak_fz_step_ws1_N / 1e3, None, "kN", "", None,
+                      "per-step peak of the criteria recorder"))
     rows.append(Check(f"{name}: peak wheel uplift (any wheel; verdict: {r.verdict})", r.peak_uplift_m * 1e3, None,
                       "mm", "", None, "Jin et al. 2016, section 2.4 (limit 28 mm; the paper's wheels lift too)"))
     return rows
