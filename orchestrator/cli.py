@@ -44,24 +44,46 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+#: ``orchestrator ida``: some searches stopped on a run that failed for a software reason
+EXIT_RUNS_FAILED = 4
+
+
 def _ida(args: argparse.Namespace) -> int:
     import dataclasses
 
     from orchestrator.config import ConfigError
-    from orchestrator.ida import load_study, run_study, table
+    from orchestrator.ida import StudyError, failure_text, load_study, run_study
 
+    def refuse(message: str) -> int:
+        print(f"orchestrator ida: error: {message}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+
+    if args.workers is not None and args.workers < 1:
+        return refuse(f"--workers: must be at least 1, got {args.workers}")
     try:
         study = load_study(args.study)
     except ConfigError as exc:
-        print(f"orchestrator ida: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT_ERROR
+        return refuse(str(exc))
     if args.scheduler:
         study = dataclasses.replace(study, scheduler=args.scheduler)
     if args.workers:
         study = dataclasses.replace(study, workers=args.workers)
-    result = run_study(study, progress=not args.quiet)
+    try:
+        result = run_study(study, progress=not args.quiet)
+    except (StudyError, ConfigError) as exc:
+        return refuse(str(exc))
     print((study.output / "table6.md").read_text())
     print(f"{result.submitted} runs computed; results in {study.output}")
+    if result.recomputed:
+        n = sum(result.recomputed.values())
+        why = "; ".join(f"{w} ({k})" if len(result.recomputed) > 1 else w for w, k in result.recomputed.items())
+        print(f"{n} run{'s' if n != 1 else ''} recomputed: {why}")
+    for folder, why in result.corrupt:
+        print(f"orchestrator ida: corrupt run {folder}: {why}; recomputed", file=sys.stderr)
+    if result.failed:
+        for rec, case, pga, why in result.failed:
+            print(f"orchestrator ida: search {rec} {case} stopped: {failure_text(pga, why)}", file=sys.stderr)
+        return EXIT_RUNS_FAILED
     return 0
 
 
@@ -74,7 +96,7 @@ def _validate(args: argparse.Namespace) -> int:
     only = tuple(args.only) if args.only else SECTIONS
     try:
         report, passed = validate(out, records=args.records, quick=args.quick, only=only, force=args.force,
-                                  workers=args.workers)
+                                  workers=args.workers, studies=args.studies)
     except (ReportExistsError, FileNotFoundError, ValueError) as exc:
         print(f"orchestrator validate: error: {exc}", file=sys.stderr)
         return EXIT_INPUT_ERROR
@@ -152,7 +174,9 @@ def make_parser() -> argparse.ArgumentParser:
     val.add_argument("--quick", action="store_true", help="shorter studies (fewer steps, coarser searches)")
     val.add_argument("--only", nargs="+", default=None, metavar="SECTION",
                      help="run only these sections: closed_form bridge sine convergence table6")
-    val.add_argument("--workers", type=int, default=None, help="IDA workers for table6 (default: all cores)")
+    val.add_argument("--workers", type=int, default=None, help="IDA workers for table6 (default 1)")
+    val.add_argument("--studies", type=Path, default=None,
+                     help="keep the Table 6 studies in this folder and resume them there (default: inside the report)")
     val.add_argument("--force", action="store_true", help="replace an existing report folder written by validate")
     val.set_defaults(func=_validate)
     inspect = sub.add_parser("inspect", help="show an FMU (fmpy's view) and check it against its role's interface")

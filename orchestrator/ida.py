@@ -3,16 +3,26 @@
 A study runs, for every record and case (L: lateral only, L+V: lateral and vertical), a
 hunt-and-fill search on the lateral PGA (:mod:`orchestrator.search`) for the intensity at which
 the car derails by the study's criterion. Every simulation is one task; its run directory (with
-summary.json) is written as it finishes, so an interrupted study resumes without redoing
-finished runs. Results per record and case: DIG (PGA at derailment), DID (peak deck
-acceleration beneath the car at derailment) and Ir = 1 - DIG(L+V)/DIG(L) (Jin et al. 2016,
-eq 24); per suite the statistics of the paper's Table 6 and Figs. 18-23.
+summary.json and fingerprint.json) is written as it finishes, so an interrupted study resumes
+without redoing finished runs. A stored run is reused only if its summary is sound and its
+fingerprint (scenario content, FMU GUIDs, record file hashes, step, stop time and the package
+sources) matches the study's; otherwise it is recomputed, and the study says how many and why.
+One study runs at a time in a study folder (a lock file holding pid and host). A run that fails
+for a software reason (an exception, an FMU error other than a blow-up) is never counted as a
+derailment: it stops its search, and the outputs name it as a failed run. Results per record
+and case: DIG (PGA at derailment), DID (peak deck acceleration beneath the car at derailment)
+and Ir = 1 - DIG(L+V)/DIG(L) (Jin et al. 2016, eq 24); per suite the statistics of the paper's
+Table 6 and Figs. 18-23.
 """
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
+import socket
+import time
+import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,6 +35,28 @@ from orchestrator.suite import EMBEDDED_SUITE
 from subsystems.common.params import read_toml
 
 CASES = ("L", "L+V")
+SUMMARY = "summary.json"
+FINGERPRINT = "fingerprint.json"
+FINGERPRINT_VERSION = 1
+STUDY_LOCK = ".quakerail-study.lock"
+#: the scheduler must answer within this time (s): connect and identify
+SCHEDULER_TIMEOUT = 4.0
+#: longest record name (bytes of UTF-8): it is a folder name
+RECORD_NAME_MAX = 200
+
+
+class StudyError(Exception):
+    """The study cannot start: its folder is locked by another live study or unwritable, or the
+    scheduler does not answer. The message names the path or address."""
+
+
+class RunFailedError(ValueError):
+    """A run gave no verdict: it failed for a software reason, not by the physics."""
+
+
+class RunError(RuntimeError):
+    """Raised by a task whose run failed with an exception (the message names it): dask retries
+    the task, and the study then records a failed run, never a derailment."""
 #: Readings of DID (the peak deck acceleration of the run at DIG, up to the derailment): the
 #: summary key of each, with {axis} = lateral | vertical. 'beneath_car' is the default.
 DID_READINGS = {
@@ -68,6 +100,28 @@ class Study:
     stop_time: float | None
     step: float | None
     did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
+
+
+def check_record_name(name: str, at: str) -> None:
+    """A record name is its runs' folder name: a plain label, never a path. Refused: empty or
+    blank, '.' and '..', a path separator or absolute path, control characters, leading or
+    trailing blanks, and names over RECORD_NAME_MAX bytes."""
+    why = None
+    if not name.strip():
+        why = "is empty"
+    elif name in (".", ".."):
+        why = "is a relative path component"
+    elif "/" in name or "\\" in name:
+        why = "contains a path separator (absolute or relative paths are not record names)"
+    elif any(unicodedata.category(c).startswith("C") for c in name):
+        why = "contains a control character"
+    elif name != name.strip():
+        why = "has leading or trailing blanks"
+    elif len(name.encode("utf-8")) > RECORD_NAME_MAX:
+        why = f"is longer than {RECORD_NAME_MAX} bytes"
+    if why:
+        raise ConfigError(f"{at}: {name!r} {why}; a record name is the folder of its runs and must be a plain "
+                          "label, e.g. 'Northridge Beverly Hills-14145 Mulhol'")
 
 
 def _k(types, default=None, **kw):
@@ -130,6 +184,7 @@ def load_study(path: Path | str) -> Study:
                               "format": _k((str,), "auto", choices=FORMATS,
                                            doc="auto: AT2 or two-column text, detected from the content")},
                        f"{where} [[records.pair]] #{i + 1}")
+            check_record_name(p["name"], f"{where} [[records.pair]] #{i + 1}.name")
             files = []
             for key in ("lateral", "vertical"):
                 if p[key] is None:
@@ -145,12 +200,174 @@ def load_study(path: Path | str) -> Study:
     names = [r.name for r in records]
     if len(set(names)) != len(names):
         raise ConfigError(f"{where} [records]: record names must be unique")
+    folded: dict[str, str] = {}
+    for name in names:  # folders: unique on a case-insensitive file system too
+        other = folded.setdefault(unicodedata.normalize("NFC", name).casefold(), name)
+        if other != name:
+            raise ConfigError(f"{where} [records]: record names {other!r} and {name!r} differ only in case; "
+                              "their run folders would collide on a case-insensitive file system")
     ex = _check(raw.get("execution", {}), {"workers": _k((int,), 0, nonnegative=True),
                                            "scheduler": _k((str,), "")}, f"{where} [execution]")
     load_config(scenario)  # the base scenario must be valid too, before any run
     return Study(path, scenario, tuple(st["cases"]), st["criterion"], (base / st["output"]).resolve(),
                  tuple(records), se, ex["workers"] or (os.cpu_count() or 1), ex["scheduler"] or None,
                  st["stop_time"], st["step"], st["did"])
+
+
+# -- fingerprints: what a stored run depends on ---------------------------------------------
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def package_roots() -> list[Path]:
+    """The source trees the runs execute: orchestrator (the master) and subsystems (the FMUs
+    run the installed, editable package, so their GUIDs, which hash the units' sources only,
+    do not cover it all)."""
+    import orchestrator
+    import subsystems
+
+    return [Path(orchestrator.__file__).resolve().parent, Path(subsystems.__file__).resolve().parent]
+
+
+def source_hash(roots: list[Path] | None = None) -> str:
+    """SHA-256 over every .py and .toml file under ``roots`` (relative path and content)."""
+    h = hashlib.sha256()
+    for root in roots or package_roots():
+        files = sorted(f for f in root.rglob("*") if f.suffix in (".py", ".toml") and f.is_file()
+                       and "__pycache__" not in f.parts)
+        for f in files:
+            h.update(f"{root.name}/{f.relative_to(root).as_posix()}\0".encode())
+            h.update(bytes.fromhex(_sha256(f)))
+    return h.hexdigest()
+
+
+#: component of a fingerprint -> what a difference in it means
+CHANGES = {"version": "fingerprint format changed", "scenario": "scenario changed", "fmus": "FMUs changed",
+           "code": "code changed", "step": "step changed", "stop_time": "stop time changed",
+           "record": "record file changed"}
+
+
+@dataclass(frozen=True)
+class StudyFingerprint:
+    common: dict       # scenario, FMU GUIDs, code, step, stop time: shared by every run
+    records: dict      # record name -> what its runs read of it
+
+    def run(self, record: str) -> dict:
+        return {**self.common, "record": self.records[record]}
+
+
+def study_fingerprint(study: Study) -> StudyFingerprint:
+    """Everything the study's runs depend on, computed once per study (on the client)."""
+    from fmpy import read_model_description
+
+    config = load_config(study.scenario)
+    fmus = {}
+    for role, unit in sorted(config.units.items()):
+        try:
+            fmus[role] = read_model_description(str(unit.fmu)).guid
+        except Exception as exc:  # noqa: BLE001 - a bad FMU is a named input error
+            raise StudyError(f"{unit.fmu}: cannot read the FMU's modelDescription ({exc})") from None
+    common = {"version": FINGERPRINT_VERSION, "scenario": _sha256(study.scenario), "fmus": fmus,
+              "code": source_hash(), "step": study.step if study.step is not None else config.step,
+              "stop_time": study.stop_time}
+    records = {}
+    for rec in study.records:
+        if rec.synthetic_index is not None:  # the suite's definition is in the code
+            records[rec.name] = {"embedded": rec.synthetic_index, "duration": rec.duration}
+        else:
+            try:
+                records[rec.name] = {"format": rec.format, **{
+                    key: None if f is None else _sha256(f) for key, f in (("lateral", rec.lateral),
+                                                                         ("vertical", rec.vertical))}}
+            except OSError as exc:
+                raise StudyError(f"{exc.filename}: cannot read the record file ({exc.strerror})") from None
+    return StudyFingerprint(common, records)
+
+
+def changes(stored: dict, expected: dict) -> str:
+    """Why a stored fingerprint differs from the expected one ('' if it does not)."""
+    keys = [k for k in CHANGES if stored.get(k) != expected.get(k)]
+    keys += sorted(k for k in set(stored) | set(expected) if k not in CHANGES and stored.get(k) != expected.get(k))
+    return ", ".join(CHANGES.get(k, f"{k} changed") for k in keys)
+
+
+#: what a stored summary must hold to be used: key -> accepted types
+SUMMARY_KEYS = {"status": (str,), "message": (str,), "exceedances": (dict,), "max_uplift_m": (float, int),
+                "max_lateral_displacement_m": (float, int), "pga_lateral_g": (float, int),
+                "pga_vertical_g": (float, int), "pda_lateral_g": (float, int), "pda_vertical_g": (float, int)}
+
+
+def read_json(path: Path) -> tuple[object, str | None]:
+    """(content, None), or (None, why it cannot be read)."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        return None, f"cannot be read ({exc.strerror or exc})"
+    except UnicodeDecodeError:
+        return None, "is not UTF-8 text"
+    if not text.strip():
+        return None, "is empty"
+    try:
+        return json.loads(text), None
+    except json.JSONDecodeError as exc:
+        return None, f"is not valid JSON (truncated?): {exc}"
+
+
+def summary_problem(summary: object) -> str | None:
+    """Why a stored summary cannot be used (None: it can)."""
+    if not isinstance(summary, dict):
+        return f"holds {type(summary).__name__}, not a run summary"
+    missing = [k for k in SUMMARY_KEYS if k not in summary]
+    if missing:
+        return f"lacks {', '.join(missing)}" if len(missing) < len(SUMMARY_KEYS) else "holds no run summary"
+    bad = [k for k, types in SUMMARY_KEYS.items() if not isinstance(summary[k], types) or isinstance(summary[k], bool)]
+    if bad:
+        return f"has a wrong type for {', '.join(bad)}"
+    if summary["status"] not in ("completed", "diverged", "interrupted"):
+        return f"has status {summary['status']!r}"
+    return None
+
+
+@dataclass(frozen=True)
+class StoredRun:
+    state: str                   # 'missing' | 'corrupt' | 'stale' | 'ok'
+    summary: dict | None = None
+    why: str = ""
+
+
+def stored_run(directory: Path, fingerprint: dict | None) -> StoredRun:
+    """What a run folder holds: no result, a corrupt one, one computed from other inputs, or a
+    result to reuse (``fingerprint`` None: any sound summary is reused)."""
+    summary_file = directory / SUMMARY
+    if not summary_file.exists():
+        return StoredRun("missing")
+    summary, why = read_json(summary_file)
+    why = why or summary_problem(summary)
+    if why:
+        return StoredRun("corrupt", why=f"{SUMMARY} {why}")
+    if summary["status"] == "interrupted":  # stopped by the user: not a result, simply rerun
+        return StoredRun("missing")
+    if fingerprint is not None:
+        stored, why = read_json(directory / FINGERPRINT)
+        if why and not (directory / FINGERPRINT).exists():
+            return StoredRun("stale", summary, "no fingerprint (an older version's run, or interrupted before it "
+                                               "was stored)")
+        if why or not isinstance(stored, dict):
+            return StoredRun("stale", summary, f"{FINGERPRINT} unreadable")
+        why = changes(stored, fingerprint)
+        if why:
+            return StoredRun("stale", summary, why)
+    return StoredRun("ok", summary)
+
+
+def _write_json(path: Path, data) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
 
 
 # -- one run (executed on a worker) ---------------------------------------------------------
@@ -164,10 +381,22 @@ class RunTask:
     stop_time: float | None
     step: float | None
     did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
+    fingerprint: dict | None = None  # of this run; stored beside its summary (None: not checked)
+
+
+def intensity_label(pga: float) -> str:
+    """The folder label of an intensity, exact: 4 decimals when they hold it exactly (as the
+    default searches' intensities), else the shortest form that reads back as the same float,
+    so that distinct intensities never share a folder, whatever the tolerance."""
+    return f"{pga:.4f}" if round(pga, 4) == pga else repr(float(pga))
 
 
 def run_directory(study: Study, record: str, case: str, pga: float) -> Path:
-    return study.output / "runs" / record / case.replace("+", "") / f"pga_{pga:.4f}"
+    runs = study.output / "runs"
+    path = runs / record / case.replace("+", "") / f"pga_{intensity_label(pga)}"
+    if runs.resolve() not in path.resolve().parents:  # names are checked at load; never leave the study
+        raise StudyError(f"{path}: the run folder of record {record!r} would lie outside {runs}")
+    return path
 
 
 KEEP = ("status", "message", "derailed", "exceedances", "max_uplift_m", "max_lateral_displacement_m",
@@ -175,23 +404,54 @@ KEEP = ("status", "message", "derailed", "exceedances", "max_uplift_m", "max_lat
         "pda_vertical_g", "pda_lateral_before_derailment_g", "pda_vertical_before_derailment_g",
         *(key.format(axis=axis) for key in list(DID_READINGS.values())[1:] for axis in ("lateral", "vertical")),
         "max_wheel_load_N")
+#: files of a run folder (orchestrator.run, reports): a folder holding only these is a run's
+RUN_FILES = (SUMMARY, FINGERPRINT, "timeseries.csv")
+
+
+def _adopt(directory: Path) -> None:
+    """A run folder of this study written before run folders carried the run marker: mark it,
+    so that the run can replace it (a folder holding anything else stays refused)."""
+    from orchestrator.run import RUN_MARKER
+
+    if not directory.is_dir() or (directory / RUN_MARKER).exists():
+        return
+    if all(f.is_file() and (f.name in RUN_FILES or f.suffix == ".png") for f in directory.iterdir()):
+        (directory / RUN_MARKER).write_text(json.dumps({"written_by": "quakerail orchestrator", "status": "complete",
+                                                        "adopted_by": "ida"}) + "\n")
+
+
+def failed(message: str) -> dict:
+    """The summary of a run that gave no verdict (a software failure)."""
+    return {"status": "failed", "message": message}
 
 
 def simulate(task: RunTask) -> dict:
-    """One IDA run: the base scenario under the record scaled to ``pga_g``, in its own directory."""
+    """One IDA run: the base scenario under the record scaled to ``pga_g``, in its own directory.
+
+    A stored run is reused if sound and of the same fingerprint. A run that fails with an
+    exception raises RunError naming it (nothing stored: a rerun retries it)."""
     from orchestrator.run import run_config
 
-    summary_file = task.directory / "summary.json"
-    if summary_file.is_file():  # finished before (a resumed study)
-        return {k: v for k, v in json.loads(summary_file.read_text()).items() if k in KEEP}
-    config = load_config(task.scenario)
-    if task.step is not None:
-        config = dataclasses.replace(config, step=task.step)
-    gm = task.record.ground_motion().scaled_to(task.pga_g)
-    if task.case == "L":
-        gm = gm.lateral_only()
-    summary, _ = run_config(config, out_dir=task.directory, stop_time=task.stop_time, force=True, progress=False,
-                            plots=False, ground=gm)
+    stored = stored_run(task.directory, task.fingerprint)
+    if stored.state == "ok":  # finished before (a resumed study)
+        return {k: v for k, v in stored.summary.items() if k in KEEP}
+    try:
+        _adopt(task.directory)
+        config = load_config(task.scenario)
+        if task.step is not None:
+            config = dataclasses.replace(config, step=task.step)
+        gm = task.record.ground_motion().scaled_to(task.pga_g)
+        if task.case == "L":
+            gm = gm.lateral_only()
+        summary, _ = run_config(config, out_dir=task.directory, stop_time=task.stop_time, force=True,
+                                progress=False, plots=False, ground=gm)
+    except Exception as exc:  # noqa: BLE001 - reported as a failed run, never as physics
+        raise RunError(f"{type(exc).__name__}: {exc}") from None
+    if task.fingerprint is not None:
+        try:
+            _write_json(task.directory / FINGERPRINT, task.fingerprint)
+        except OSError:
+            pass  # the result stands; without its fingerprint a resumed study recomputes it
     return {k: v for k, v in summary.items() if k in KEEP}
 
 
@@ -202,27 +462,184 @@ class StudyResult:
     searches: dict[tuple[str, str], HuntFill]
     runs: dict[tuple[str, str, float], dict] = field(default_factory=dict)
     submitted: int = 0
+    recomputed: dict[str, int] = field(default_factory=dict)       # why -> runs recomputed
+    corrupt: list[tuple[Path, str]] = field(default_factory=list)  # (run folder, why), recomputed
+
+    @property
+    def failed(self) -> list[tuple[str, str, float, str]]:
+        """(record, case, intensity, why) of every search stopped by a failed run."""
+        return [(k[0], k[1], s.failure[0], s.failure[1]) for k, s in self.searches.items() if s.failure]
+
+
+#: messages of a 'diverged' run that mean the physics blew up: the master's bound and finiteness
+#: check ("diverged at step ..."), or an FMU's own check of its outputs ("non-finite ...")
+BLOW_UP = ("diverged at step", "non-finite")
+
+
+def outcome(summary: dict, criterion: str) -> str:
+    """'derailed', 'safe' or 'failed' (no verdict: a software failure, never a derailment).
+
+    The master (orchestrator.master) gives 'completed' or 'diverged'; it labels 'diverged' both a
+    blow-up of the physics (the car left the track by metres, or values went non-finite) and any
+    FMU error while stepping. A completed run derails when its criterion was exceeded. A
+    diverged run derails if the criterion was exceeded before it stopped, or if it blew up; one
+    stopped by another FMU error, before any exceedance, failed. A task that raised ('failed')
+    failed."""
+    status = summary.get("status")
+    exceeded = (summary.get("exceedances") or {}).get(criterion) is not None
+    if status == "completed":
+        return "derailed" if exceeded else "safe"
+    if status == "diverged":
+        message = str(summary.get("message", ""))
+        if exceeded or message.startswith(BLOW_UP[0]) or BLOW_UP[1] in message:
+            return "derailed"
+    return "failed"
 
 
 def derailed(summary: dict, criterion: str) -> bool:
-    """A run derails when its criterion was exceeded; a run that diverged (the car left the track
-    by metres, or an FMU failed on the violence of the motion) counts as derailed too."""
-    if summary["status"] != "completed":
-        return True
-    return summary["exceedances"].get(criterion) is not None
+    """Whether a run derailed by ``criterion`` (see :func:`outcome`); a run that failed for a
+    software reason raises RunFailedError: it is no verdict, and never a derailment."""
+    verdict = outcome(summary, criterion)
+    if verdict == "failed":
+        raise RunFailedError(f"run failed ({summary.get('status')}): {summary.get('message', '')}")
+    return verdict == "derailed"
+
+
+class StudyLock:
+    """The claim of one study on its folder: a lock file holding pid and host, created
+    exclusively. A lock of a dead process on this host (gone, or a zombie) is taken over."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.path = self.folder / STUDY_LOCK
+        self.created_folder: Path | None = None  # the topmost folder this lock created
+        self.held = False
+
+    def acquire(self) -> None:
+        if self.folder.exists() and not self.folder.is_dir():
+            raise StudyError(f"{self.folder}: the study output exists and is not a folder")
+        try:
+            if not self.folder.exists():
+                top = self.folder
+                while not top.parent.exists():
+                    top = top.parent
+                self.folder.mkdir(parents=True)
+                self.created_folder = top
+            for _ in range(3):
+                try:
+                    fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+                except FileExistsError:
+                    self._take_over_if_stale()
+                    continue
+                with os.fdopen(fd, "w") as fh:
+                    json.dump({"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()}, fh)
+                self.held = True
+                return
+        except StudyError:
+            self.release()
+            raise
+        except OSError as exc:
+            self.release()
+            raise StudyError(f"{exc.filename or self.folder}: cannot write the study folder "
+                             f"({exc.strerror or exc})") from None
+        self.release()
+        raise StudyError(f"{self.path}: could not take the study lock")
+
+    def _holder(self) -> tuple[int | None, str | None, bool]:
+        """(pid, host, readable) of the lock's holder."""
+        try:
+            holder = json.loads(self.path.read_text())
+            return int(holder["pid"]), holder.get("host"), True
+        except FileNotFoundError:
+            return None, None, True
+        except (OSError, ValueError, KeyError, TypeError):
+            return None, None, False
+
+    def _take_over_if_stale(self) -> None:
+        import fcntl
+
+        from orchestrator.run import _pid_alive
+
+        # one taker at a time (a lock on the folder, released by the kernel if we die), so that
+        # two studies taking over the same stale lock cannot both succeed
+        fd = os.open(self.folder, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            pid, host, readable = self._holder()
+            if pid is None and readable:
+                return  # gone meanwhile: try again
+            if not readable:  # a taker killed between creating and writing it, or garbage
+                try:
+                    age = time.time() - self.path.stat().st_mtime
+                except FileNotFoundError:
+                    return
+                if age < 10.0:
+                    raise StudyError(f"{self.path}: study lock being written by another study; try again")
+                self.path.unlink(missing_ok=True)
+                return
+            if host == socket.gethostname() and not _pid_alive(pid):
+                self.path.unlink(missing_ok=True)  # stale: its study died; ours to take
+                return
+            where = "this host" if host == socket.gethostname() else f"host {host}"
+            raise StudyError(f"{self.path}: the study is running already (pid {pid} on {where}); wait for it, "
+                             "or remove the lock if that process is gone")
+        finally:
+            os.close(fd)
+
+    def release(self) -> None:
+        if self.held:
+            self.path.unlink(missing_ok=True)
+            self.held = False
+        if self.created_folder is not None:  # refused before any work: leave no folder behind
+            folder = self.folder
+            try:
+                while True:
+                    folder.rmdir()
+                    if folder == self.created_folder:
+                        break
+                    folder = folder.parent
+            except OSError:
+                pass
+            self.created_folder = None
+
+    def keep_folder(self) -> None:
+        self.created_folder = None
 
 
 def run_study(study: Study, client=None, progress: bool = True, on_result=None) -> StudyResult:
     """Drive every search to its end, one dask task per run, resuming finished runs.
 
     ``client``: a dask.distributed Client (default: a LocalCluster on loopback, or the study's
-    scheduler address). ``on_result(result)`` is called after each finished run (monitoring)."""
+    scheduler address). ``on_result(result)`` is called after each finished run (monitoring).
+    Raises StudyError before any run if the study folder is locked by a live study or
+    unwritable, or the scheduler does not answer."""
     from dask.distributed import as_completed
 
-    own_client = client is None
-    own_cluster = None
-    if own_client:
-        client, own_cluster = make_client(study)
+    if client is None:
+        check_cluster_settings(study)
+    lock = StudyLock(study.output)
+    lock.acquire()
+    try:
+        fingerprint = study_fingerprint(study)
+        own_client = client is None
+        own_cluster = None
+        if own_client:
+            client, own_cluster = make_client(study)
+        lock.keep_folder()
+        try:
+            result = _drive(study, client, fingerprint, progress, on_result, as_completed)
+        finally:
+            if own_client:
+                client.close()
+            if own_cluster is not None:
+                own_cluster.close()
+        write_study_results(result)
+    finally:
+        lock.release()
+    return result
+
+
+def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, on_result, as_completed):
     result = StudyResult(study, {(r.name, c): HuntFill(**study.search) for r in study.records for c in study.cases})
     records = {r.name: r for r in study.records}
     bar = None
@@ -236,12 +653,19 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
         search = result.searches[key]
         while (im := search.next_intensity()) is not None:
             directory = run_directory(study, key[0], key[1], im)
-            if (directory / "summary.json").is_file():  # resume: no task for a finished run
-                summary = json.loads((directory / "summary.json").read_text())
-                finish(key, im, {k: v for k, v in summary.items() if k in KEEP})
+            expected = fingerprint.run(key[0])
+            stored = stored_run(directory, expected)
+            if stored.state == "ok":  # resume: no task for a finished run
+                finish(key, im, {k: v for k, v in stored.summary.items() if k in KEEP})
                 continue
-            task = RunTask(study.scenario, records[key[0]], key[1], im, directory, study.stop_time, study.step)
-            future = client.submit(simulate, task, key=f"ida-{key[0]}-{key[1]}-{im:.4f}", retries=3, pure=False)
+            if stored.state == "corrupt":
+                result.corrupt.append((directory, stored.why))
+            elif stored.state == "stale":
+                result.recomputed[stored.why] = result.recomputed.get(stored.why, 0) + 1
+            task = RunTask(study.scenario, records[key[0]], key[1], im, directory, study.stop_time, study.step,
+                           study.did, expected)
+            future = client.submit(simulate, task, key=f"ida-{key[0]}-{key[1]}-{intensity_label(im)}", retries=3,
+                                   pure=False)
             pending[future] = (key, im)
             result.submitted += 1
             return future
@@ -249,7 +673,11 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
 
     def finish(key, im, summary):
         result.runs[(key[0], key[1], im)] = summary
-        result.searches[key].report(im, derailed(summary, study.criterion))
+        verdict = outcome(summary, study.criterion)
+        if verdict == "failed":
+            result.searches[key].fail(im, str(summary.get("message") or summary.get("status")))
+        else:
+            result.searches[key].report(im, verdict == "derailed")
         if bar is not None:
             bar.update(1)
 
@@ -258,7 +686,13 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
         queue = as_completed(first)
         for future in queue:
             key, im = pending.pop(future)
-            finish(key, im, future.result())
+            try:
+                summary = future.result()
+            except RunError as exc:  # the run raised (after the retries)
+                summary = failed(str(exc))
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the worker died running it
+                summary = failed(f"the task failed on the cluster: {type(exc).__name__}: {exc}")
+            finish(key, im, summary)
             if on_result is not None:
                 on_result(result)
             nxt = launch(key)
@@ -267,19 +701,82 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
     finally:
         if bar is not None:
             bar.close()
-        if own_client:
-            client.close()
-        if own_cluster is not None:
-            own_cluster.close()
-    write_study_results(result)
     return result
+
+
+def check_cluster_settings(study: Study) -> None:
+    """Workers and scheduler, checked before any work: a bad address or a scheduler that does not
+    answer within SCHEDULER_TIMEOUT is a StudyError naming it."""
+    if study.scheduler:
+        probe_scheduler(study.scheduler)
+    elif study.workers < 1:
+        raise StudyError(f"workers: must be at least 1, got {study.workers}")
+
+
+def probe_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
+    """Connect to a dask scheduler and ask its identity, within ``timeout`` s, or StudyError."""
+    import asyncio
+    import concurrent.futures
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    where = f"scheduler {address!r}"
+    try:
+        scheme, loc = parse_address(address, strict=True)
+        host, port = parse_host_port(loc)
+    except (ValueError, TypeError) as exc:
+        raise StudyError(f"{where}: not an address of the form tcp://host:port ({exc})") from None
+    if scheme != "tcp":
+        raise StudyError(f"{where}: scheme '{scheme}' is not supported; give tcp://host:port")
+    if not host or not 0 < port < 65536:
+        raise StudyError(f"{where}: not an address of the form tcp://host:port")
+
+    try:  # a refused port or an unknown host fails at once, with its own reason
+        socket.create_connection((host, port), timeout=timeout).close()
+    except socket.gaierror as exc:
+        raise StudyError(f"{where}: cannot reach a dask scheduler: host {host!r} not found ({exc.strerror})") from None
+    except TimeoutError:
+        raise StudyError(f"{where}: cannot reach a dask scheduler: no connection within {timeout:g} s") from None
+    except OSError as exc:
+        raise StudyError(f"{where}: cannot reach a dask scheduler: {exc.strerror or exc}") from None
+
+    async def identify():
+        from distributed.comm import connect
+        from distributed.core import send_recv
+
+        async def go():
+            comm = await connect(address, timeout=timeout)
+            try:
+                return await send_recv(comm, op="identity")
+            finally:
+                comm.abort()
+
+        return await asyncio.wait_for(go(), timeout)
+
+    pool = concurrent.futures.ThreadPoolExecutor(1)  # its own event loop, whatever the caller runs
+    try:
+        answer = pool.submit(asyncio.run, identify()).result(timeout + 2.0)
+    except (concurrent.futures.TimeoutError, TimeoutError, asyncio.TimeoutError):
+        raise StudyError(f"{where}: no answer from a dask scheduler within {timeout:g} s (not a dask scheduler, "
+                         "or unreachable)") from None
+    except Exception as exc:  # noqa: BLE001 - refused, reset, name not found ...
+        text = str(exc).strip() or type(exc).__name__
+        raise StudyError(f"{where}: cannot reach a dask scheduler: {text}") from None
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+    if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
+        kind = answer.get("type") if isinstance(answer, dict) else type(answer).__name__
+        raise StudyError(f"{where}: answers, but is not a dask scheduler ({kind})")
 
 
 def make_client(study: Study):
     from dask.distributed import Client, LocalCluster
 
     if study.scheduler:
-        return Client(study.scheduler), None
+        try:
+            return Client(study.scheduler), None
+        except (OSError, ValueError) as exc:
+            raise StudyError(f"scheduler {study.scheduler!r}: cannot connect: {exc}") from None
     cluster = LocalCluster(n_workers=study.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                            dashboard_address=None)
     return Client(cluster), cluster
@@ -292,10 +789,13 @@ def table(result: StudyResult) -> list[dict]:
     for rec in result.study.records:
         row = {"record": rec.name}
         for case in result.study.cases:
-            dig = result.searches[(rec.name, case)].result
+            search = result.searches[(rec.name, case)]
+            dig = search.result
             run = result.runs.get((rec.name, case, dig)) if dig is not None else None
             tag = case.replace("+", "")
             row[f"DIG_{tag}_g"] = dig
+            if search.failure is not None:  # no DIG: the search stopped on a run without verdict
+                row[f"failed_{tag}"] = failure_text(*search.failure)
             # DID: the peak deck acceleration beneath the car up to the derailment (the impacts of a
             # car already off its rails would otherwise count), in the run at DIG
             did = result.study.did
@@ -308,6 +808,12 @@ def table(result: StudyResult) -> list[dict]:
         row["Ir"] = None if not dl or dlv is None else 1.0 - dlv / dl
         rows.append(row)
     return rows
+
+
+def failure_text(pga: float, why: str) -> str:
+    """One line: the run that stopped a search and why (for a table cell)."""
+    first = (why.strip().splitlines() or [""])[0].replace("|", "/")
+    return f"run at {pga:.6g} g failed (software, not a derailment): {first[:300]}"
 
 
 def _pda(run: dict, axis: str, did: str = "beneath_car") -> float | None:
@@ -365,8 +871,13 @@ def write_study_results(result: StudyResult) -> None:
     if "Ir" in stats_:
         lines.append(f"\nIr: mean {stats_['Ir']['mean']:.3f}, std {stats_['Ir']['std']:.3f}, "
                      f"95 % value (normal fit) {stats_['Ir']['p95']:.3f}")
+    if result.failed:
+        lines.append(f"\n{len(result.failed)} search(es) stopped on a run that failed for a software reason "
+                     "(no DIG; not counted as a derailment; a rerun retries them):")
+        lines += [f"- {rec} {case}: {failure_text(pga, why)}" for rec, case, pga, why in result.failed]
     (out / "table6.md").write_text("\n".join(lines) + "\n")
-    runs = [{"record": k[0], "case": k[1], "pga_g": k[2], **v} for k, v in sorted(result.runs.items())]
+    runs = [{"record": k[0], "case": k[1], "pga_g": k[2], "outcome": outcome(v, result.study.criterion), **v}
+            for k, v in sorted(result.runs.items())]
     (out / "runs.json").write_text(json.dumps(runs, indent=2) + "\n")
     plot_study(result, rows, stats_)
 
@@ -388,7 +899,7 @@ def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
         for ax, case in zip(axes[0], result.study.cases):
             for rec in result.study.records:
                 pts = sorted((v.get(x_key, v["pda_lateral_g"]), v[measure] * 1e3) for k, v in result.runs.items()
-                             if k[0] == rec.name and k[1] == case)
+                             if k[0] == rec.name and k[1] == case and v.get("status") != "failed")
                 if pts:
                     ax.plot(*zip(*pts), "o-", ms=3, lw=0.8, label=rec.name)
             ax.axhline(limit * 1e3, color="r", ls="--", label="derailment limit")

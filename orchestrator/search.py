@@ -8,7 +8,9 @@ intensity it brackets while stepping up (it never looks above a derailing run), 
 engineer's quantity: the lowest intensity shown to derail.
 
 The search is a state machine (:meth:`next_intensity` / :meth:`report`) so that a scheduler can
-run one task per simulation and feed results back as they finish.
+run one task per simulation and feed results back as they finish. A run that gives no verdict (it
+failed for a software reason) stops the search (:meth:`fail`): it has no result, and the failure
+is kept (:attr:`failure`) for the report; it is never taken for a derailment.
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ class HuntFill:
     evaluations: list[tuple[float, bool]] = field(default_factory=list)
     lower: float = 0.0         # highest intensity known not to derail, below `upper`
     upper: float | None = None  # lowest intensity known to derail
+    failure: tuple[float, str] | None = None  # (intensity, why): the run that stopped the search
     _increment: float = 0.0
     _pending: float | None = None
 
@@ -35,14 +38,17 @@ class HuntFill:
 
     @property
     def done(self) -> bool:
+        if self.failure is not None:
+            return True
         if self.upper is not None:
             return self.upper - self.lower <= self.tolerance + 1e-12
         return bool(self.evaluations) and self.evaluations[-1][0] >= self.maximum - 1e-12 and self._pending is None
 
     @property
     def result(self) -> float | None:
-        """The derailment intensity: the lowest intensity shown to derail (None: none up to maximum)."""
-        return self.upper if self.done else None
+        """The derailment intensity: the lowest intensity shown to derail (None: none up to maximum,
+        or the search was stopped by a failed run)."""
+        return self.upper if self.done and self.failure is None else None
 
     def next_intensity(self) -> float | None:
         """The next intensity to run, or None when the search is finished (or waits for a result)."""
@@ -59,10 +65,18 @@ class HuntFill:
         self._pending = round(im, 12)
         return self._pending
 
-    def report(self, intensity: float, derailed: bool) -> None:
+    def _take(self, intensity: float) -> None:
         if self._pending is None or abs(intensity - self._pending) > 1e-12:
             raise ValueError(f"unexpected result for intensity {intensity}; waiting for {self._pending}")
         self._pending = None
+
+    def fail(self, intensity: float, why: str) -> None:
+        """The run at ``intensity`` gave no verdict (a software failure): stop the search there."""
+        self._take(intensity)
+        self.failure = (intensity, why)
+
+    def report(self, intensity: float, derailed: bool) -> None:
+        self._take(intensity)
         self.evaluations.append((intensity, bool(derailed)))
         if derailed:
             if self.upper is None or intensity < self.upper:

@@ -57,6 +57,18 @@ def rows(study) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+@pytest.fixture(scope="module", autouse=True)
+def pinned_code_hash():
+    """The package sources' hash (part of every run's fingerprint), taken once: other work editing
+    the tree while these tests run must not make the stored runs stale."""
+    from orchestrator import ida
+
+    code = ida.source_hash()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(ida, "source_hash", lambda roots=None: code)
+        yield
+
+
 @pytest.fixture(scope="module")
 def one_worker(tmp_path_factory, built_fmus):
     from dask.distributed import Client, LocalCluster
@@ -129,7 +141,7 @@ def test_rerun_recomputes_only_unfinished_runs(one_worker, tmp_path):
         assert result.submitted == len(lost)
         assert rows(study) == rows(study1)
         again = run_study(study, progress=False)
-        assert again.submitted == 0
+        assert again.submitted == 0 and again.recomputed == {} and again.corrupt == []
     finally:
         cluster.close()
 
