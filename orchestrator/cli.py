@@ -9,6 +9,7 @@ from pathlib import Path
 DEFAULT_FMU_DIR = Path("fmus")
 EXIT_INPUT_ERROR = 2
 EXIT_DIVERGED = 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -36,8 +37,14 @@ def _run(args: argparse.Namespace) -> int:
     except (ConfigError, GroundMotionError, InterfaceError, OutputError, FmuError, FileNotFoundError) as exc:
         print(f"orchestrator run: error: {exc}", file=sys.stderr)
         return EXIT_INPUT_ERROR
+    except KeyboardInterrupt:  # before the stepping started or while writing: nothing kept
+        print("orchestrator run: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(summary_table(summary))
     print(f"results: {out_dir}")
+    if summary["status"] == "interrupted":
+        print(f"orchestrator run: {summary['message']}; what was recorded is in {out_dir}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if summary["status"] != "completed":
         print(f"orchestrator run: {summary['message']}", file=sys.stderr)
         return EXIT_DIVERGED

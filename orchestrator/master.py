@@ -18,6 +18,8 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import signal
+import threading
 import time as wallclock
 from dataclasses import dataclass
 from decimal import ROUND_FLOOR, Decimal
@@ -94,6 +96,13 @@ def check_stop_time(value: float, step: float, where: str) -> None:
         raise ConfigError(f"{where}: must be a finite time > 0 s, got {value!r}")
     if value < step:
         raise ConfigError(f"{where}: {value!r} s is shorter than one step ({step:g} s)")
+    if value / step > MAX_STEPS:
+        raise ConfigError(f"{where}: {value!r} s is {value / step:.3g} steps of {step:g} s; at most {MAX_STEPS:.0e} "
+                          "steps are run (the criteria are kept per step, the history per output interval)")
+
+
+#: the longest run accepted (2e9 steps: 55 h of simulated time at 1e-4 s)
+MAX_STEPS = 2e9
 
 
 @numba.njit(cache=True)
@@ -126,6 +135,8 @@ class Master:
         self.h = config.step
         if stop_time is not None:
             check_stop_time(stop_time, config.step, f"{config.path}: stop time")
+        elif config.stop_time is not None:
+            check_stop_time(config.stop_time, config.step, f"{config.path} [simulation].stop_time")
         self.ground = ground if ground is not None else build_ground_motion(config.ground_motion)
         self._stop_time = stop_time if stop_time is not None else config.stop_time
         self._duration()  # 'auto' without a record, or a record shorter than a step: refused before any FMU loads
@@ -243,6 +254,14 @@ class Master:
         sys_ = self.system
         h = self.h
         n_steps = int(math.floor(self._duration() / h + 1e-9))
+        leave_x = self._bridge_end()
+        if self._stop_time is None and leave_x is not None:
+            # 'auto' ends when the car leaves the bridge: size the record and the history to that
+            # run, not to a record that may be far longer (a 1e6-point record, a 30 s crossing)
+            speed = float(sys_.values[sys_.index["speed"]])
+            if speed > 0.0:
+                t_leave = (leave_x - float(sys_.values[sys_.index["ws4.x"]])) / speed
+                n_steps = min(n_steps, max(1, int(math.ceil(t_leave / h)) + 10))
         every = max(1, int(round(self.config.output_interval / h)))
         history = HistoryRecorder(sys_.names, n_steps, every)
         recorder = CriteriaRecorder(sys_, self.static_loads, self.config.criteria)
@@ -255,7 +274,6 @@ class Master:
         gy, gz = sys_.index["ground.ay"], sys_.index["ground.az"]
         bound_idx = sys_.idx([n for n in sys_.names if n.split(".")[-1] in
                               ("y", "z", "rail_y", "rail_z", "deck_y", "deck_z")])
-        leave_x = self._bridge_end()
         last_x = sys_.index["ws4.x"]
         units = sys_.units
         veh, tb, con = units["vehicle"], units["track_bridge"], units["contact"]
@@ -263,9 +281,18 @@ class Master:
         v[gy], v[gz] = ag_y[0], ag_z[0]
         history.record(0, 0.0, v)
         status, message, n = "completed", "", 0
+        # Ctrl-C sets a flag that the loop reads between steps: a KeyboardInterrupt raised inside
+        # an FMU's Python code would come back as an FMU error, that is, as a false divergence
+        interrupted: list[bool] = []
+        previous_handler = None
+        if threading.current_thread() is threading.main_thread():
+            previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(True))
         t_wall = wallclock.perf_counter()
         try:
             for n in range(n_steps):
+                if interrupted:
+                    status, message = "interrupted", f"interrupted by the user at step {n} (t = {n * h:.6g} s)"
+                    break
                 t = n * h
                 v[gy] = ag_y[n]
                 v[gz] = ag_z[n]
@@ -298,9 +325,13 @@ class Master:
                 n = n_steps
         except (Divergence, FmuError) as exc:
             status, message = "diverged", str(exc)
+        except KeyboardInterrupt:  # Ctrl-C outside the FMUs' code: keep what was recorded
+            status, message = "interrupted", f"interrupted by the user at step {n} (t = {n * h:.6g} s)"
         finally:
             if bar is not None:
                 bar.close()
+            if previous_handler is not None:
+                signal.signal(signal.SIGINT, previous_handler)
         wall = wallclock.perf_counter() - t_wall
         return history, recorder, {"status": status, "message": message, "steps": n, "end_time_s": n * h,
                                    "wall_time_s": wall, "us_per_step": wall / max(n, 1) * 1e6}

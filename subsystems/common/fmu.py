@@ -120,10 +120,22 @@ def get_real(self: Any, vrs: list[int]) -> list[float]:
 
 
 def set_real(self: Any, vrs: list[int], values: list[float]) -> None:
-    """Batched fmi2SetReal into the value list."""
+    """Batched fmi2SetReal into the value list. Parameters are fixed (FMI 2.0: variability
+    "fixed"): after initialisation a change of one is refused with a logged error."""
+    if self._past_init and not self._fixed_refs.isdisjoint(vrs):
+        names = [self.table.variables[i].name for i in vrs if i in self._fixed_refs]
+        message = (f"{type(self).__name__}: parameter(s) {', '.join(names)} are fixed and cannot change after "
+                   "initialisation")
+        self.log(message, Fmi2Status.error)
+        raise ValueError(message)
     store = self._values
     for i, x in zip(vrs, values):
         store[i] = x
+
+
+def end_initialisation(slave: Any) -> None:
+    """Called by each slave at the end of exitInitializationMode: parameters are fixed from now on."""
+    slave._past_init = True
 
 
 def setup_slave_io(slave: Any, table: VariableTable) -> None:
@@ -139,6 +151,8 @@ def setup_slave_io(slave: Any, table: VariableTable) -> None:
     slave._start_time = 0.0
     slave._step_size = 0.0
     slave._n = 0
+    slave._past_init = False
+    slave._fixed_refs = frozenset(i for i, v in enumerate(table.variables) if v.causality == PARAMETER)
 
 
 def setup_experiment(self: Any, start_time: float, stop_time: float | None = None,
@@ -152,8 +166,19 @@ def parameter_value(self: Any, name: str) -> float:
     return self._values[self.table.index[name]]
 
 
+def positive_step(slave: Any, unit: str, step_size: float) -> bool:
+    """A communication step must be a finite time > 0; refuse (and log) any other."""
+    if math.isfinite(step_size) and step_size > 0.0:
+        return True
+    slave.log(f"{unit}: the communication step must be a finite time > 0 s, got {step_size!r}", Fmi2Status.error)
+    return False
+
+
 def fixed_step(slave: Any, unit: str, step_size: float) -> bool:
-    """Zhai's method is a fixed-step scheme: remember the first step, refuse (and log) another."""
+    """Zhai's method is a fixed-step scheme: remember the first step, refuse (and log) another
+    (and a first step that is not a finite time > 0)."""
+    if not positive_step(slave, unit, step_size):
+        return False
     if slave._n == 0:
         slave._step_size = step_size
         return True

@@ -91,6 +91,7 @@ class Contact(Fmi2Slave):
         self._ensure_model()
         self._initialised = True
         self._compute()
+        fmu.end_initialisation(self)
 
     def _ensure_model(self) -> None:
         """Build (or, while parameters may still change, rebuild) the model from the parameters."""
@@ -123,6 +124,8 @@ class Contact(Fmi2Slave):
 
     # -- stepping ---------------------------------------------------------------------------
     def do_step(self, current_time, step_size):
+        if not fmu.positive_step(self, "contact", step_size):
+            return False
         self._compute()
         self._n += 1
         return fmu.outputs_finite(self, "contact", current_time + step_size)

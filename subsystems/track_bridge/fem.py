@@ -250,6 +250,12 @@ class ModalBasis:
         return (2.0 * np.pi * self.frequencies) ** 2
 
 
+def _start_vector(n: int) -> np.ndarray:
+    """A fixed Lanczos start vector (ARPACK's default is random), so that two analyses of one
+    design give bitwise the same modes and two runs of one scenario the same numbers."""
+    return np.random.default_rng(20160630).standard_normal(n)
+
+
 def modal_basis(fem: BridgeFem, cutoff: float | None = None, damping_ratio: float | None = None) -> ModalBasis:
     """Every mode below ``cutoff`` Hz (default: the design's modal_cutoff), by shift-invert Lanczos."""
     p = fem.params
@@ -261,7 +267,7 @@ def modal_basis(fem: BridgeFem, cutoff: float | None = None, damping_ratio: floa
     n_free = K.shape[0]
     k = min(max(40, int(0.5 * fem.mesh.n_spans * 6)), n_free - 2)
     while True:
-        vals, vecs = spla.eigsh(K, k=k, M=M, sigma=shift, which="LM", OPinv=op, tol=1e-10)
+        vals, vecs = spla.eigsh(K, k=k, M=M, sigma=shift, which="LM", OPinv=op, tol=1e-10, v0=_start_vector(n_free))
         order = np.argsort(vals)
         vals, vecs = vals[order], vecs[:, order]
         freqs = np.sqrt(np.maximum(vals, 0.0)) / (2.0 * np.pi)
@@ -341,7 +347,8 @@ def classify_mode(fem: BridgeFem, phi_col: np.ndarray) -> str:
 def lowest_modes(fem: BridgeFem, count: int) -> tuple[np.ndarray, np.ndarray]:
     """The ``count`` lowest (frequency in Hz, full-DOF mode shapes) of the constrained bridge."""
     K, M = fem.K_free, fem.M_free
-    vals, vecs = spla.eigsh(K, k=min(count, K.shape[0] - 2), M=M, sigma=-(2.0 * np.pi * 0.5) ** 2, which="LM")
+    vals, vecs = spla.eigsh(K, k=min(count, K.shape[0] - 2), M=M, sigma=-(2.0 * np.pi * 0.5) ** 2, which="LM",
+                            v0=_start_vector(K.shape[0]))
     order = np.argsort(vals)
     return np.sqrt(np.maximum(vals[order], 0.0)) / (2.0 * np.pi), fem.T @ vecs[:, order]
 

@@ -142,6 +142,7 @@ class TrackBridge(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self._initialise()
+        fmu.end_initialisation(self)
 
     def _initialise(self) -> None:
         where = f"{self._design.fmu_name} FMU parameters"

@@ -82,6 +82,7 @@ class Vehicle(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self._initialise()
+        fmu.end_initialisation(self)
 
     def _initialise(self) -> None:
         params = from_mapping(VehicleParameters, {n: self._parameter(n) for n in self.table.names("parameters")},
