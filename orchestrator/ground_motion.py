@@ -8,6 +8,8 @@ PGA equals the target; the vertical keeps its ratio to the lateral.
 """
 from __future__ import annotations
 
+import contextlib
+
 import math
 import numbers
 import re
@@ -89,17 +91,24 @@ _OTHER_UNIT = re.compile(r"(?<![\w/])(GALS?|(?:CM|MM|M|IN|FT)/S(?:EC)?(?:\^?2|/S
                          re.IGNORECASE)
 
 
-def _read_text(path: Path) -> str:
-    """The file's text (undecodable bytes replaced: they then fail as 'not a number' on their
-    line); a missing, unreadable or folder path is a GroundMotionError naming it."""
+@contextlib.contextmanager
+def _reading(path: Path):
+    """Turn the errors of reading ``path`` into a GroundMotionError naming it."""
     try:
-        return path.read_text(errors="replace")
+        yield
     except FileNotFoundError:
         raise GroundMotionError(f"{path}: ground-motion file not found") from None
     except IsADirectoryError:
         raise GroundMotionError(f"{path}: is a folder, not a ground-motion file") from None
     except (OSError, ValueError) as exc:
         raise GroundMotionError(f"{path}: cannot read the ground-motion file: {getattr(exc, 'strerror', None) or exc}") from None
+
+
+def _read_text(path: Path) -> str:
+    """The file's text (undecodable bytes replaced: they then fail as 'not a number' on their
+    line); a missing, unreadable or folder path is a GroundMotionError naming it."""
+    with _reading(path):
+        return path.read_text(errors="replace")
 
 
 def at2_units(line: str) -> str | None:
@@ -240,15 +249,8 @@ def detect_format(path: Path | str) -> str:
 
 def _read_head(path: Path, limit: int = 1 << 16) -> list[str]:
     """The first header lines of a file (each read up to ``limit`` characters)."""
-    try:
-        with path.open(errors="replace") as fh:
-            return [fh.readline(limit) for _ in range(_HEADER_LINES)]
-    except FileNotFoundError:
-        raise GroundMotionError(f"{path}: ground-motion file not found") from None
-    except IsADirectoryError:
-        raise GroundMotionError(f"{path}: is a folder, not a ground-motion file") from None
-    except (OSError, ValueError) as exc:
-        raise GroundMotionError(f"{path}: cannot read the ground-motion file: {getattr(exc, 'strerror', None) or exc}") from None
+    with _reading(path), path.open(errors="replace") as fh:
+        return [fh.readline(limit) for _ in range(_HEADER_LINES)]
 
 
 def read_record(path: Path | str, fmt: str = "auto") -> tuple[float, np.ndarray]:
