@@ -21,26 +21,14 @@ import pytest
 from orchestrator import cli
 from orchestrator import master as M
 from orchestrator.config import ConfigError, load_config
+from tests.scenarios import plain_track
 
 FMUS = Path(__file__).resolve().parents[1] / "fmus"
 NEEDED = ("vehicle", "track_bridge_ground", "contact")
 pytestmark = pytest.mark.skipif(not all((FMUS / f"{n}.fmu").is_file() for n in NEEDED),
                                 reason="the FMUs are not built (make fmus)")
 
-BASE = f"""[simulation]
-stop_time = 0.01
-[units.vehicle]
-fmu = "{FMUS / 'vehicle.fmu'}"
-[units.track_bridge]
-fmu = "{FMUS / 'track_bridge_ground.fmu'}"
-[units.contact]
-fmu = "{FMUS / 'contact.fmu'}"
-[ground_motion]
-source = "none"
-[output]
-directory = "out"
-plots = false
-"""
+BASE = plain_track(0.01)
 CONTACT = f'fmu = "{FMUS / "contact.fmu"}"'
 AT2_HEAD = "PEER NGA STRONG MOTION DATABASE RECORD\nEvent, station, 090\n"
 

@@ -4,6 +4,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.config import ConfigError, load_config
+from tests.scenarios import units_block
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -38,14 +39,7 @@ def stub_fmu(path: Path, description: str | None = STUB_DESCRIPTION, platform: s
 def write(tmp_path: Path, text: str) -> Path:
     for name in ("vehicle", "track_bridge", "contact"):
         stub_fmu(tmp_path / f"{name}.fmu")
-    body = """
-[units.vehicle]
-fmu = "vehicle.fmu"
-[units.track_bridge]
-fmu = "track_bridge.fmu"
-[units.contact]
-fmu = "contact.fmu"
-""" + text
+    body = "\n" + units_block("vehicle.fmu", "track_bridge.fmu", "contact.fmu") + text
     path = tmp_path / "cosim.toml"
     path.write_text(body)
     return path

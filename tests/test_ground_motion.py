@@ -10,6 +10,7 @@ import pytest
 from orchestrator.config import ConfigError, load_config
 from orchestrator.ground_motion import (G, SINE_CASES, GroundMotion, GroundMotionError, detect_format, from_at2,
                                         from_files, read_at2, read_two_column, sine, sine_case, synthetic)
+from tests.scenarios import units_block
 
 HEADER = ("PEER NGA STRONG MOTION DATABASE RECORD\n"
           "Test event, 1 1 2000, Station X, 90\n"
@@ -185,16 +186,7 @@ def test_unrecognised_file_and_format_key(tmp_path):
 
 def _scenario(tmp_path, ground: str) -> Path:
     path = tmp_path / "s.toml"
-    path.write_text(f"""
-[units.vehicle]
-fmu = "v.fmu"
-[units.track_bridge]
-fmu = "t.fmu"
-[units.contact]
-fmu = "c.fmu"
-[ground_motion]
-{ground}
-""")
+    path.write_text(units_block("v.fmu", "t.fmu", "c.fmu") + f"[ground_motion]\n{ground}\n")
     return path
 
 

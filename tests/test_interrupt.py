@@ -7,30 +7,16 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 import threading
 import time
-from pathlib import Path
 
-FMUS = Path(__file__).resolve().parents[1] / "fmus"
+from tests.scenarios import plain_track
+
 
 
 def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path, built_fmus):
     scenario = tmp_path / "long.toml"
-    scenario.write_text(textwrap.dedent(f"""
-        [simulation]
-        stop_time = 120.0
-        [units.vehicle]
-        fmu = "{built_fmus['vehicle']}"
-        [units.track_bridge]
-        fmu = "{built_fmus['track_bridge_ground']}"
-        [units.contact]
-        fmu = "{built_fmus['contact']}"
-        [ground_motion]
-        source = "none"
-        [output]
-        plots = false
-        """))
+    scenario.write_text(plain_track(120.0, out=None))
     temp = tmp_path / "tmp"
     temp.mkdir()
     out = tmp_path / "run"

@@ -7,36 +7,20 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
 
 from orchestrator import run as R
 from orchestrator.config import load_config
-
-FMUS = Path(__file__).resolve().parents[1] / "fmus"
+from tests.scenarios import plain_track
 
 
 def scenario(folder: Path, out: str = "out") -> Path:
     """A 10 ms run of the car on plain track with no earthquake (about a second with FMU loading)."""
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "scenario.toml"
-    path.write_text(textwrap.dedent(f"""
-        [simulation]
-        stop_time = 0.01
-        [units.vehicle]
-        fmu = "{FMUS / 'vehicle.fmu'}"
-        [units.track_bridge]
-        fmu = "{FMUS / 'track_bridge_ground.fmu'}"
-        [units.contact]
-        fmu = "{FMUS / 'contact.fmu'}"
-        [ground_motion]
-        source = "none"
-        [output]
-        directory = "{out}"
-        plots = false
-        """))
+    path.write_text(plain_track(0.01, out))
     return path
 
 
