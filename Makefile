@@ -29,7 +29,7 @@ run: fmus
 ## (adds the Table 6 comparison when RECORDS names a records folder, by default ../shared/records if present)
 RECORDS ?= $(wildcard ../shared/records)
 validate: fmus
-	$(BIN)/orchestrator validate --out validation/$$(date +%Y%m%d-%H%M%S) $(if $(RECORDS),--records $(RECORDS))
+	$(BIN)/orchestrator validate --workers $$(nproc) --out validation/$$(date +%Y%m%d-%H%M%S) $(if $(RECORDS),--records $(RECORDS))
 
 ## bench: print the benchmarks' figures
 bench: fmus
