@@ -929,9 +929,12 @@ def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
             x = np.linspace(ir.min() - 0.1, ir.max() + 0.1, 200)
             ax.plot(x, stats.norm.cdf(x, stats_["Ir"]["fit_mean"], stats_["Ir"]["fit_std"]), label="normal fit")
             ax.axvline(stats_["Ir"]["p95"], color="r", ls="--", label=f"95 %: {stats_['Ir']['p95']:.3f}")
+    else:
+        ax.text(0.5, 0.5, "no record with both DIG(L) and DIG(L+V)", ha="center", va="center", transform=ax.transAxes)
     ax.set_xlabel("Ir")
     ax.set_ylabel("cumulative probability")
-    ax.legend()
+    if ir.size:
+        ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "ir_cdf.png", dpi=110)

@@ -277,7 +277,6 @@ class Master:
         last_x = sys_.index["ws4.x"]
         units = sys_.units
         veh, tb, con = units["vehicle"], units["track_bridge"], units["contact"]
-        bar = _progress(n_steps, progress)
         v[gy], v[gz] = ag_y[0], ag_z[0]
         history.record(0, 0.0, v)
         status, message, n = "completed", "", 0
@@ -287,6 +286,7 @@ class Master:
         previous_handler = None
         if threading.current_thread() is threading.main_thread():
             previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(True))
+        bar = _progress(n_steps, progress)  # after the handler: a Ctrl-C once the bar shows is always caught
         t_wall = wallclock.perf_counter()
         try:
             for n in range(n_steps):

@@ -218,14 +218,13 @@ def _compare(out: Path, records: Path, quick: bool, workers: int, car: str):
         if "DIG_L_g" in r:
             at_dig = r["runs"][("L", r["DIG_L_g"])]
             entry["PDA_over_PGA"] = r["DID_L_g"] / r["DIG_L_g"]
-            car_label = label
-            for key, label in (("pda_lateral_relative_before_derailment_g", "beneath the car, relative to the ground"),
-                               ("pda_lateral_midspan_before_derailment_g", "midspan of span 16, absolute")):
+            for key, reading in (("pda_lateral_relative_before_derailment_g", "beneath the car, relative to the ground"),
+                                 ("pda_lateral_midspan_before_derailment_g", "midspan of span 16, absolute")):
                 if at_dig.get(key) is not None:
                     entry[key] = at_dig[key]
-                    checks.append(Check(f"ID {rid}{car_label}: DID (L) read {label}", at_dig[key], paper["DID_L"], "g", "",
+                    checks.append(Check(f"ID {rid}{label}: DID (L) read {reading}", at_dig[key], paper["DID_L"], "g", "",
                                         None, SOURCE))
-            checks.append(Check(f"ID {rid}{car_label}: PDA/PGA at DIG (L)", entry["PDA_over_PGA"], paper["DID_L"] / paper["DIG_L"],
+            checks.append(Check(f"ID {rid}{label}: PDA/PGA at DIG (L)", entry["PDA_over_PGA"], paper["DID_L"] / paper["DIG_L"],
                                 "1", "", None, f"{SOURCE}: DID/DIG (L)"))
         if f_lat and car == "default":  # a property of record and bridge, not of the car
             for zeta in DAMPING:
