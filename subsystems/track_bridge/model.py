@@ -152,7 +152,8 @@ def load_modal(path: Path, fingerprint: str) -> Modal | None:
 
 def write_modal_file(design_file: Path | str, path: Path | str) -> Path:
     """Store the modal analysis of a design (the build ships it in the FMU's resources, so an FMU
-    instance reads it instead of solving the eigenproblem, about 10-25 s for the paper's bridge)."""
+    instance reads it instead of solving the eigenproblem: 0.6 s against 2.1 s for a fresh process on
+    the paper's bridge, benchmarks/bench_track_bridge.py)."""
     design = load_design(design_file)
     if design.bridge is None:
         raise ValueError(f"{design_file}: plain track has no modal analysis")
@@ -179,9 +180,10 @@ def build_model(design: Design | Path | str, cutoff: float | None = None,
                 damping_ratio: float | None = None, modal_file: Path | None = None) -> TrackBridgeModel:
     """The unit's model for a design; ``cutoff`` (Hz) and ``damping_ratio`` override the design's.
 
-    The modal analysis (10-25 s for the 30-span bridge on this machine) is cached per bridge
-    parameter set in the process, and read from ``modal_file`` (written by
-    :func:`write_modal_file`) when that file matches the parameters and the code.
+    The modal analysis (about 2 s for the 30-span bridge on an idle 2-core machine, several times
+    that under load) is cached per bridge parameter set in the process, and read from
+    ``modal_file`` (written by :func:`write_modal_file`) when that file matches the parameters and
+    the code.
     """
     if not isinstance(design, Design):
         design = load_design(design)
