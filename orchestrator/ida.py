@@ -248,7 +248,7 @@ def source_hash(roots: list[Path] | None = None) -> str:
 #: component of a fingerprint -> what a difference in it means
 CHANGES = {"version": "fingerprint format changed", "scenario": "scenario changed", "fmus": "FMUs changed",
            "code": "code changed", "step": "step changed", "stop_time": "stop time changed",
-           "record": "record file changed"}
+           "record": "record file changed", "criterion": "criterion changed (it ends DID)"}
 
 
 @dataclass(frozen=True)
@@ -273,7 +273,7 @@ def study_fingerprint(study: Study) -> StudyFingerprint:
             raise StudyError(f"{unit.fmu}: cannot read the FMU's modelDescription ({exc})") from None
     common = {"version": FINGERPRINT_VERSION, "scenario": _sha256(study.scenario), "fmus": fmus,
               "code": source_hash(), "step": study.step if study.step is not None else config.step,
-              "stop_time": study.stop_time}
+              "stop_time": study.stop_time, "criterion": study.criterion}
     records = {}
     for rec in study.records:
         if rec.synthetic_index is not None:  # the suite's definition is in the code
@@ -382,6 +382,7 @@ class RunTask:
     step: float | None
     did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
     fingerprint: dict | None = None  # of this run; stored beside its summary (None: not checked)
+    criterion: str = "uplift"        # the study's criterion: the runs' verdict (and DID's end)
 
 
 def intensity_label(pga: float) -> str:
@@ -438,6 +439,9 @@ def simulate(task: RunTask) -> dict:
     try:
         _adopt(task.directory)
         config = load_config(task.scenario)
+        # the study's criterion decides the verdict, so that "up to the derailment" (DID) stops
+        # where the study's derailment is, not at another criterion of the scenario
+        config = dataclasses.replace(config, criteria=dataclasses.replace(config.criteria, verdict=(task.criterion,)))
         if task.step is not None:
             config = dataclasses.replace(config, step=task.step)
         gm = task.record.ground_motion().scaled_to(task.pga_g)
@@ -663,7 +667,7 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
             elif stored.state == "stale":
                 result.recomputed[stored.why] = result.recomputed.get(stored.why, 0) + 1
             task = RunTask(study.scenario, records[key[0]], key[1], im, directory, study.stop_time, study.step,
-                           study.did, expected)
+                           study.did, expected, study.criterion)
             future = client.submit(simulate, task, key=f"ida-{key[0]}-{key[1]}-{intensity_label(im)}", retries=3,
                                    pure=False)
             pending[future] = (key, im)

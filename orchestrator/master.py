@@ -124,6 +124,29 @@ def _check_overrides(system: System, config: CosimConfig) -> None:
                               f"{unit.path}; its parameters: {', '.join(params)}")
 
 
+class CtrlC:
+    """Ctrl-C as a flag that the stepping loop reads between steps (main thread only; elsewhere
+    a no-op). A KeyboardInterrupt raised inside an FMU's Python code would come back as an FMU
+    error (a false divergence, or a "broken FMU" while loading): with this installed from before
+    the FMUs load, a Ctrl-C at any time ends the run as "interrupted" at its next step."""
+
+    def __init__(self):
+        self.flag: list[bool] = []
+        self._previous = None
+        self._installed = False
+
+    def __enter__(self) -> "CtrlC":
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, lambda signum, frame: self.flag.append(True))
+            self._installed = True
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._installed:
+            signal.signal(signal.SIGINT, self._previous if self._previous is not None else signal.default_int_handler)
+            self._installed = False
+
+
 class Master:
     """A scenario's coupled run. Construct (loads and checks everything), then :meth:`run`."""
 
@@ -144,7 +167,7 @@ class Master:
         try:
             _check_overrides(self.system, config)
             self._initialise()
-        except Exception:
+        except BaseException:  # Ctrl-C included: free the units and their extracted copies
             self.system.close()
             raise
 
@@ -250,7 +273,15 @@ class Master:
                               f"({self.ground.name}, {self.ground.duration:g} s), shorter than one step ({self.h:g} s)")
         return self.ground.duration
 
-    def run(self, progress: bool = True) -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
+    def run(self, progress: bool = True, ctrl_c: "CtrlC | None" = None) -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
+        """Step to the end. ``ctrl_c``: a :class:`CtrlC` already catching Ctrl-C (run_config
+        installs one before the FMUs load); default: one for the stepping alone."""
+        if ctrl_c is None:
+            with CtrlC() as own:
+                return self._run(progress, own)
+        return self._run(progress, ctrl_c)
+
+    def _run(self, progress: bool, ctrl_c: "CtrlC") -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
         sys_ = self.system
         h = self.h
         n_steps = int(math.floor(self._duration() / h + 1e-9))
@@ -280,13 +311,8 @@ class Master:
         v[gy], v[gz] = ag_y[0], ag_z[0]
         history.record(0, 0.0, v)
         status, message, n = "completed", "", 0
-        # Ctrl-C sets a flag that the loop reads between steps: a KeyboardInterrupt raised inside
-        # an FMU's Python code would come back as an FMU error, that is, as a false divergence
-        interrupted: list[bool] = []
-        previous_handler = None
-        if threading.current_thread() is threading.main_thread():
-            previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(True))
-        bar = _progress(n_steps, progress)  # after the handler: a Ctrl-C once the bar shows is always caught
+        interrupted = ctrl_c.flag
+        bar = _progress(n_steps, progress)
         t_wall = wallclock.perf_counter()
         try:
             for n in range(n_steps):
@@ -330,8 +356,6 @@ class Master:
         finally:
             if bar is not None:
                 bar.close()
-            if previous_handler is not None:
-                signal.signal(signal.SIGINT, previous_handler)
         wall = wallclock.perf_counter() - t_wall
         return history, recorder, {"status": status, "message": message, "steps": n, "end_time_s": n * h,
                                    "wall_time_s": wall, "us_per_step": wall / max(n, 1) * 1e6}

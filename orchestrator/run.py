@@ -20,10 +20,11 @@ import time
 from pathlib import Path
 
 from orchestrator.config import CosimConfig, load_config
-from orchestrator.master import Master, summarise
+from orchestrator.master import CtrlC, Master, summarise
 from orchestrator.reports import plot_run, summary_table, write_csv, write_summary
 
 RUN_MARKER = ".quakerail-run"
+STALE_LOCK_S = 10.0  # an empty or unreadable run lock older than this is a run killed while writing it
 
 
 class OutputError(OSError):
@@ -101,25 +102,54 @@ class RunFolder:
             raise OutputError(f"{self.out_dir}: cannot write the run directory: {exc.strerror or exc}") from None
 
     def _take_lock(self) -> None:
-        for _ in range(2):
-            try:
-                fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                try:
-                    holder = json.loads(self.lock.read_text())
-                    pid, host = int(holder["pid"]), holder.get("host")
-                except (OSError, ValueError, KeyError, TypeError):
-                    pid, host = None, None
-                if pid is not None and host == socket.gethostname() and not _pid_alive(pid):
-                    self.lock.unlink(missing_ok=True)  # stale: its run died; ours to take
-                    continue
-                raise OutputError(f"{self.out_dir}: held by another live run ({self.lock}: pid {pid} on {host}); "
-                                  "wait for it or choose another --out") from None
-            with os.fdopen(fd, "w") as f:
-                json.dump({"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()}, f)
-            self.locked = True
+        """Create the lock exclusively; take over a stale one (its process is dead, or it is empty
+        or unreadable and older than STALE_LOCK_S) under an flock of the parent folder, so that
+        two runs cannot both take over the same stale lock."""
+        import fcntl
+
+        stamp = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()})
+        if self._create_lock(stamp):
             return
-        raise OutputError(f"{self.out_dir}: could not take the lock {self.lock}")
+        guard = os.open(self.out_dir.parent, os.O_RDONLY)
+        try:
+            fcntl.flock(guard, fcntl.LOCK_EX)
+            if self._create_lock(stamp):  # released meanwhile
+                return
+            pid, host, stale = self._holder()
+            if not stale:
+                raise OutputError(f"{self.out_dir}: held by another live run ({self.lock}: pid {pid} on {host}); "
+                                  "wait for it or choose another --out")
+            self.lock.unlink(missing_ok=True)
+            if not self._create_lock(stamp):
+                raise OutputError(f"{self.out_dir}: could not take the lock {self.lock}")
+        finally:
+            fcntl.flock(guard, fcntl.LOCK_UN)
+            os.close(guard)
+
+    def _create_lock(self, stamp: str) -> bool:
+        try:
+            fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            return False
+        with os.fdopen(fd, "w") as f:
+            f.write(stamp)
+        self.locked = True
+        return True
+
+    def _holder(self) -> tuple[int | None, str | None, bool]:
+        """(pid, host, stale) of the present lock."""
+        try:
+            holder = json.loads(self.lock.read_text())
+            pid, host = int(holder["pid"]), holder.get("host")
+        except FileNotFoundError:
+            return None, None, True
+        except (OSError, ValueError, KeyError, TypeError):
+            try:
+                age = time.time() - self.lock.stat().st_mtime
+            except OSError:
+                age = STALE_LOCK_S + 1
+            return None, None, age > STALE_LOCK_S  # a run killed while writing its lock
+        return pid, host, host == socket.gethostname() and not _pid_alive(pid)
 
     def _write_marker(self, status: str, folder: Path | None = None) -> None:
         (folder or self.out_dir).joinpath(RUN_MARKER).write_text(
@@ -128,21 +158,43 @@ class RunFolder:
     def staging(self) -> Path:
         return Path(tempfile.mkdtemp(prefix=f".{self.out_dir.name}.", dir=self.out_dir.parent))
 
-    def publish(self, staging: Path) -> None:
-        """Swap the complete results in: the old folder goes only after the new one is written."""
-        self._write_marker("complete", staging)
-        trash = self.out_dir.with_name(f".{self.out_dir.name}.old.{os.getpid()}")
-        self.out_dir.rename(trash)
-        staging.rename(self.out_dir)
+    def publish(self, staging: Path, status: str = "complete") -> Path:
+        """Swap the results in: the old folder goes only after the new one is written. An
+        interrupted run never replaces the complete results of an earlier one: it is published
+        beside them, in ``<name>-interrupted`` (or ``-interrupted-2`` ...). Returns the folder."""
+        self._write_marker(status, staging)
+        target = self.out_dir
+        if status == "interrupted" and not self.created and self.out_dir.exists():
+            target, k = self.out_dir.with_name(f"{self.out_dir.name}-interrupted"), 2
+            while target.exists():
+                target, k = self.out_dir.with_name(f"{self.out_dir.name}-interrupted-{k}"), k + 1
+            staging.rename(target)
+            return target
+        if not target.exists():  # the claimed folder was removed meanwhile
+            staging.rename(target)
+            self.created = False
+            return target
+        trash = target.with_name(f".{target.name}.old.{os.getpid()}")
+        target.rename(trash)
+        try:
+            staging.rename(target)
+        except OSError:
+            trash.rename(target)  # put the old results back
+            raise
         shutil.rmtree(trash, ignore_errors=True)
         self.created = False
+        return target
 
     def release(self, failed: bool = False) -> None:
         if failed and self.created:  # the empty folder we claimed (marker only): ours to remove
             shutil.rmtree(self.out_dir, ignore_errors=True)
             self.created = False
         if self.locked:
-            self.lock.unlink(missing_ok=True)
+            try:  # only our own lock: never one that another run took over meanwhile
+                if json.loads(self.lock.read_text()).get("pid") == os.getpid():
+                    self.lock.unlink()
+            except (OSError, ValueError, AttributeError):
+                pass
             self.locked = False
 
 
@@ -158,12 +210,13 @@ def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: floa
     claim = RunFolder(out_dir, config, force)
     ok = False
     try:
-        master = Master(config, stop_time=stop_time, ground=ground)
-        try:
-            history, recorder, info = master.run(progress=progress)
-            summary = summarise(master, history, recorder, info)
-        finally:
-            master.close()
+        with CtrlC() as ctrl_c:  # a Ctrl-C while the FMUs load ends the run at its first step
+            master = Master(config, stop_time=stop_time, ground=ground)
+            try:
+                history, recorder, info = master.run(progress=progress, ctrl_c=ctrl_c)
+                summary = summarise(master, history, recorder, info)
+            finally:
+                master.close()
         staging = claim.staging()
         try:
             summary["output_directory"] = str(claim.out_dir.resolve())
@@ -171,14 +224,17 @@ def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: floa
             if config.plots if plots is None else plots:
                 summary["plots"] = [p.name for p in plot_run(staging, history, summary)]
             write_summary(staging / "summary.json", summary)
-            claim.publish(staging)
+            where = claim.publish(staging, "interrupted" if summary["status"] == "interrupted" else "complete")
+            if where != claim.out_dir:
+                summary["output_directory"] = str(where.resolve())
+                write_summary(where / "summary.json", summary)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
         ok = True
     finally:
         claim.release(failed=not ok)
-    return summary, claim.out_dir
+    return summary, Path(summary["output_directory"])
 
 
 def run_scenario(path: Path | str, out_dir: Path | None = None, stop_time: float | None = None,

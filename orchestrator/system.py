@@ -77,7 +77,7 @@ class System:
                 lines = [f"{self.units[r].path} (role {r}): {'; '.join(p)}" for r, p in bad.items()]
                 raise InterfaceError("FMU(s) do not honour the interface:\n  " + "\n  ".join(lines))
             self._connect()
-        except Exception:
+        except BaseException:  # Ctrl-C included: free what was loaded and its extracted copy
             self.close()
             raise
 

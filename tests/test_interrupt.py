@@ -35,8 +35,9 @@ def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path, built_fmus):
     assert started.wait(120), f"the run never started stepping: {seen.decode(errors='replace')[-2000:]}"
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
-    stdout = proc.communicate(timeout=120)[0].decode()
+    proc.wait(timeout=120)  # stderr is the reader's alone (communicate would read it too)
     reader.join(10)
+    stdout = proc.stdout.read().decode()
     errors = seen.decode(errors="replace")
     assert proc.returncode == 130, f"exit {proc.returncode}\n{stdout}\n{errors[-3000:]}"
     assert "Traceback" not in errors and "interrupted by the user" in errors
@@ -45,3 +46,28 @@ def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path, built_fmus):
     assert 0.0 < summary["run"]["end_time_s"] < 120.0
     assert (out / "timeseries.csv").stat().st_size > 0
     assert list(temp.iterdir()) == [], f"left in the temp folder: {list(temp.iterdir())}"
+
+
+def test_ctrl_c_while_the_units_load_leaves_no_extracted_copy(tmp_path, built_fmus, monkeypatch):
+    import tempfile
+
+    import pytest
+
+    from orchestrator.config import load_config
+    from orchestrator.fmi import FmuUnit
+    from orchestrator.system import System
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(plain_track(0.01))
+    loaded = []
+
+    def factory(path, instance_name=None):
+        if loaded:
+            raise KeyboardInterrupt  # Ctrl-C while the second unit loads
+        loaded.append(FmuUnit(path, instance_name=instance_name))
+        return loaded[-1]
+    with pytest.raises(KeyboardInterrupt):
+        System(load_config(scenario).units, factory)
+    assert list((tmp_path / "tmp").iterdir()) == []

@@ -42,3 +42,11 @@ def test_a_modal_file_of_other_parameters_is_ignored(tmp_path, built_fmus):
     assert M.load_modal(path, M.modal_fingerprint(heavier, None)) is None
     assert M.load_modal(path, M.modal_fingerprint(PAPER.bridge, 80.0)) is None  # another cut-off
     assert M.load_modal(tmp_path / "missing.npz", M.modal_fingerprint(PAPER.bridge, None)) is None
+
+
+def test_a_corrupt_modal_file_is_ignored_not_fatal(tmp_path, built_fmus):
+    path = stored(tmp_path, built_fmus)
+    data = path.read_bytes()
+    for cut in (100, len(data) // 2, len(data) - 10):
+        path.write_bytes(data[:cut])
+        assert M.load_modal(path, M.modal_fingerprint(PAPER.bridge, None)) is None

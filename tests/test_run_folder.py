@@ -123,3 +123,44 @@ def test_a_fresh_claim_is_removed_when_the_run_fails_to_start(tmp_path, monkeypa
         R.run_config(load_config(sc), out_dir=tmp_path / "run")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sc"]
     assert os.listdir(tmp_path / "sc") == ["scenario.toml"]
+
+
+def test_two_runs_cannot_both_take_over_a_stale_lock(tmp_path):
+    import threading
+
+    cfg = load_config(scenario(tmp_path / "sc"))
+    out = tmp_path / "run"
+    lock = out.with_name(f".{out.name}.lock")
+    lock.write_text("")  # a run killed while writing its lock ...
+    os.utime(lock, (0, 0))  # ... long ago
+    won, lost = [], []
+
+    def claim():
+        try:
+            won.append(R.RunFolder(out, cfg, force=True))
+        except R.OutputError as exc:
+            lost.append(str(exc))
+    threads = [threading.Thread(target=claim) for _ in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(won) == 1 and len(lost) == 5, (won, lost)
+    # a release removes only its own lock
+    lock.write_text(json.dumps({"pid": 1, "host": "elsewhere"}))
+    won[0].release(failed=True)
+    assert lock.is_file()
+
+
+def test_an_interrupted_run_never_replaces_complete_results(tmp_path):
+    cfg = load_config(scenario(tmp_path / "sc"))
+    out = tmp_path / "run"
+    R.run_config(cfg, out_dir=out, progress=False)
+    before = (out / "summary.json").read_text()
+    claim = R.RunFolder(out, cfg, force=True)
+    staging = claim.staging()
+    (staging / "summary.json").write_text("{}")
+    where = claim.publish(staging, "interrupted")
+    claim.release()
+    assert where == out.with_name("run-interrupted") and (where / "summary.json").read_text() == "{}"
+    assert (out / "summary.json").read_text() == before

@@ -3,6 +3,8 @@ unpacked into the plain arrays the step kernel takes. Also its static equilibriu
 kernel itself (so the static state is exactly the rest state of the dynamics)."""
 from __future__ import annotations
 
+import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,10 +133,14 @@ def compute_modal(bridge, cutoff: float | None) -> Modal:
 
 
 def save_modal(modal: Modal, path: Path, fingerprint: str) -> None:
-    np.savez_compressed(path, fingerprint=np.array(fingerprint), frequencies=modal.frequencies,
+    """Write atomically (a temporary file renamed over ``path``): never a half-written file."""
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.part.npz")
+    np.savez_compressed(partial, fingerprint=np.array(fingerprint), frequencies=modal.frequencies,
                         gamma_lateral=modal.gamma_lateral, gamma_vertical=modal.gamma_vertical, table=modal.table,
                         kind_frequencies=np.array([k.frequency for k in modal.kinds]),
                         kinds=np.array([k.kind for k in modal.kinds]), n_free=np.array(modal.n_free))
+    os.replace(partial, path)
 
 
 def load_modal(path: Path, fingerprint: str) -> Modal | None:
@@ -146,7 +152,7 @@ def load_modal(path: Path, fingerprint: str) -> Modal | None:
             kinds = tuple(ModeInfo(float(f), str(k)) for f, k in zip(z["kind_frequencies"], z["kinds"]))
             return Modal(z["frequencies"], z["gamma_lateral"], z["gamma_vertical"], z["table"], kinds,
                          int(z["n_free"]))
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):  # missing, truncated, corrupt
         return None
 
 
