@@ -9,6 +9,7 @@ sources' hash, and the hash is stored in the FMU, so an unchanged unit is not re
 """
 from __future__ import annotations
 
+import fcntl
 import functools
 import hashlib
 import importlib
@@ -33,6 +34,10 @@ from orchestrator.units import base_exponents
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 SUBSYSTEMS = PACKAGE_ROOT / "subsystems"
 BUILD_INFO = "resources/quakerail_build.json"
+
+
+class BuildError(ValueError):
+    """A unit cannot be built: names the design file, key or unit that is wrong."""
 
 
 @dataclass(frozen=True)
@@ -68,9 +73,9 @@ def design_fmu_name(design_file: Path) -> str:
         with design_file.open("rb") as fh:
             return tomllib.load(fh)["design"]["fmu_name"]
     except (KeyError, TypeError):
-        raise SystemExit(f"{design_file}: missing [design] fmu_name") from None
+        raise BuildError(f"{design_file}: missing [design] fmu_name") from None
     except tomllib.TOMLDecodeError as exc:
-        raise SystemExit(f"{design_file}: not valid TOML: {exc}") from None
+        raise BuildError(f"{design_file}: not valid TOML: {exc}") from None
 
 
 def _modal_resource(design: Path, resources: Path) -> list[Path]:
@@ -96,7 +101,7 @@ def known_units() -> list[UnitBuild]:
             try:  # validate the design file itself: errors name this file, the key and the reason
                 load_design(design)
             except ParameterError as exc:
-                raise SystemExit(str(exc)) from None
+                raise BuildError(str(exc)) from None
             units.append(UnitBuild(design_fmu_name(design), "track_bridge",
                                    "subsystems.track_bridge.track_bridge_slave",
                                    (SUBSYSTEMS / "track_bridge", *_common_sources()),
@@ -227,11 +232,17 @@ def build_all(dest_dir: Path, force: bool = False, names: list[str] | None = Non
     if names:
         unknown = sorted(set(names) - {u.name for u in units})
         if unknown:
-            raise SystemExit(f"unknown unit(s): {', '.join(unknown)}; known: {', '.join(u.name for u in units)}")
+            raise BuildError(f"unknown unit(s): {', '.join(unknown)}; known: {', '.join(u.name for u in units)}")
         units = [u for u in units if u.name in names]
     # pythonfmu imports the slave script by its file stem; keep sys.path clean between builds.
     saved_path = list(sys.path)
-    try:
-        return [build_unit(u, dest_dir, force) for u in units]
-    finally:
-        sys.path[:] = saved_path
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    # one build at a time per folder (two test sessions, or make fmus beside a campaign): the
+    # staged .part names are per unit, so concurrent builds of one unit would collide
+    with open(dest_dir / ".build.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            return [build_unit(u, dest_dir, force) for u in units]
+        finally:
+            sys.path[:] = saved_path
+            fcntl.flock(lock, fcntl.LOCK_UN)

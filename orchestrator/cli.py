@@ -13,9 +13,14 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
 
 
 def _build(args: argparse.Namespace) -> int:
-    from orchestrator.build import build_all
+    from orchestrator.build import BuildError, build_all
 
-    for path, rebuilt in build_all(Path(args.dest), force=args.force, names=args.units or None):
+    try:
+        built = build_all(Path(args.dest), force=args.force, names=args.units or None)
+    except BuildError as exc:
+        print(f"orchestrator build: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    for path, rebuilt in built:
         print(f"{'built     ' if rebuilt else 'up to date'} {path}")
     return 0
 

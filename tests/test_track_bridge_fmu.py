@@ -176,7 +176,7 @@ def test_bad_design_is_rejected_at_build_time(tmp_path, monkeypatch):
     bad = broken_copy(designs, 'girder_I_vertical   = { value = 6.58,', 'girder_I_vertical   = { value = -6.58,',
                       name="bad_span.toml")
     monkeypatch.setattr(build, "DESIGNS", designs)
-    with pytest.raises(SystemExit) as err:
+    with pytest.raises(build.BuildError) as err:
         build.build_all(tmp_path / "out")
     text = str(err.value)
     assert str(bad) in text and "girder_I_vertical" in text and "must be > 0" in text
