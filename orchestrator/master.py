@@ -32,6 +32,7 @@ from orchestrator.config import ConfigError, CosimConfig, GroundMotionConfig
 from orchestrator.fmi import FmuError
 from orchestrator.ground_motion import G, GroundMotion, from_at2, from_files, sine, sine_case, synthetic
 from orchestrator.observers import CriteriaRecorder, HistoryRecorder
+from orchestrator.static_start import StaticStartError, static_start
 from orchestrator.system import System
 from subsystems.interface import WHEELS, WHEELSETS
 
@@ -174,26 +175,11 @@ class Master:
     # -- initialisation -----------------------------------------------------------------------
     def _initialise(self) -> None:
         sys_ = self.system
-        veh, tb, con = (sys_.units[r] for r in ("vehicle", "track_bridge", "contact"))
         for role, unit in sys_.units.items():
             unit.enter_initialization(0.0, self.config.units[role].parameters)
-        sys_.pull("vehicle")
-        static_names = [f"ws{j}.{s}.Fz_static" for j, s in WHEELS]
-        has_static = all(n in veh.variables for n in static_names)
-        if not has_static:
-            raise ConfigError(f"{veh.path}: the vehicle must publish its static wheel loads ws{{j}}.{{s}}.Fz_static")
-        p0 = np.array(list(veh.get_dict(static_names).values()))
-        v = sys_.values
-        fz_idx = sys_.idx([f"ws{j}.{s}.Fz" for j, s in WHEELS])
-        v[fz_idx] = p0
-        sys_.push("track_bridge")
-        tb.exit_initialization()
-        sys_.pull("track_bridge")
-        z = self._seat_wheelsets(p0, fz_idx)
-        veh.set_values({f"ws{j}.z0": z[j - 1] for j in WHEELSETS})
-        veh.exit_initialization()
-        sys_.pull("vehicle")
-        self.static_loads = np.array(list(veh.get_dict(static_names).values()))
+        start = static_start(sys_)
+        self.static_loads = start.static_loads
+        con = sys_.units["contact"]
         con.exit_initialization()
         sys_.push("contact")
         sys_.pull("contact")
@@ -230,36 +216,6 @@ class Master:
                 f"{floor_significant(CREEP_STABILITY_LIMIT * mass / c.max())} s, or a higher running_speed "
                 "(c falls as 1/V).")
         return ratio
-
-    def _seat_wheelsets(self, p0: np.ndarray, fz_idx: np.ndarray) -> np.ndarray:
-        """Heights at which each wheelset's two wheels carry their static loads on the rails as
-        they stand (secant iteration on the contact unit's direct feedthrough)."""
-        sys_ = self.system
-        v = sys_.values
-        z_idx = sys_.idx([f"ws{j}.z" for j in WHEELSETS])
-        rail = v[sys_.idx([f"ws{j}.{s}.rail_z" for j, s in WHEELS])].reshape(4, 2).mean(axis=1)
-        target = p0.reshape(4, 2).sum(axis=1)
-
-        def load(z: np.ndarray) -> np.ndarray:
-            v[z_idx] = z
-            sys_.push("contact")
-            sys_.pull("contact")
-            return v[fz_idx].reshape(4, 2).sum(axis=1)
-
-        za, zb = rail - 2e-5, rail - 1e-4
-        fa, fb = load(za), load(zb)
-        for _ in range(60):
-            denom = np.where(np.abs(fb - fa) > 0, fb - fa, 1.0)
-            zc = zb - (fb - target) * (zb - za) / denom
-            zc = np.minimum(zc, rail)  # never above the rail: no contact there
-            za, fa = zb, fb
-            zb, fb = zc, load(zc)
-            if np.all(np.abs(fb - target) < 1e-9 * target):
-                break
-        else:
-            raise Divergence(f"static initialisation: wheel loads {fb} did not reach the static loads {target} "
-                             f"({sys_.units['contact'].path})")
-        return zb
 
     # -- the run ------------------------------------------------------------------------------
     def _duration(self) -> float:
