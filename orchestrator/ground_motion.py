@@ -421,3 +421,25 @@ def sine_case(case: int, dt: float = 1e-3) -> GroundMotion:
         raise GroundMotionError(f"unknown sine case {case}; Table 5 has {', '.join(map(str, SINE_CASES))}")
     amplitude, frequency = SINE_CASES[case]
     return replace(sine(amplitude, frequency, dt=dt), name=f"table5-case{case}")
+
+
+def from_config(cfg) -> "GroundMotion | None":
+    """The record a scenario's [ground_motion] (a config.GroundMotionConfig) asks for, scaled and with
+    the components it asks for; None for source 'none'."""
+    if cfg.source == "none":
+        return None
+    if cfg.source == "synthetic":
+        s = cfg.synthetic
+        gm = synthetic(duration=s["duration"], dt=s["dt"], site=s["site"], seed=s["seed"], vh_ratio=s["vh_ratio"])
+    elif cfg.source == "at2":
+        gm = from_at2(cfg.at2["lateral"], cfg.at2["vertical"])
+    elif cfg.source == "record":
+        gm = from_files(cfg.record["lateral"], cfg.record["vertical"], cfg.record["format"])
+    else:
+        s = cfg.sine
+        gm = sine_case(s["case"]) if s["case"] is not None else sine(s["amplitude"], s["frequency"], s["cycles"])
+    if cfg.pga_lateral_g is not None:
+        gm = gm.scaled_to(cfg.pga_lateral_g)
+    if cfg.components == "L":
+        gm = gm.lateral_only()
+    return gm

@@ -1,45 +1,35 @@
-"""The fixed-step co-simulation master: Zhai's explicit coupling sequence over the three units.
+"""The co-simulation master: loads a scenario's units, starts them at rest, and runs them.
 
-One communication step h from t_n to t_n+1 (INTERFACE.md, seed eqs 21-23):
-1. set the forces F(t_n) and the ground accelerations a_g(t_n) on vehicle and track_bridge;
-2. doStep both: each evaluates its accelerations at t_n and predicts its state at t_n+1;
-3. copy the predicted wheelset and rail kinematics into contact; doStep contact: F(t_n+1);
-4. record every criterion at t_n+1.
-Time is t_n = t0 + n h with an integer step counter.
-
-Static initialisation (before t0, in the FMUs' initialisation mode): the vehicle publishes its
-static wheel loads; the track_bridge unit is initialised under those loads (rails and deck at
-their static deflection); then each wheelset is lowered onto its rails until the contact unit
-returns its static load (secant iteration on the contact's direct feedthrough), and the car
-starts there, at rest.
+:class:`Master` loads and checks the three unit FMUs (orchestrator/system.py), computes the
+static start (orchestrator/static_start.py) and checks that the step suits the explicit scheme;
+:meth:`Master.run` then hands the stepping to the fixed-step algorithm (orchestrator/algorithm.py:
+Zhai's coupling sequence and the step counter) with its input source (the ground motion) and its
+observers (orchestrator/observers.py: divergence bounds, derailment criteria, history, progress,
+leaving the bridge, Ctrl-C, and optionally the stop at the derailment that campaigns use). The
+summary is built from the observers afterwards (orchestrator/summary.py).
 """
 from __future__ import annotations
 
-import json
 import math
-import shutil
 import signal
 import threading
-import time as wallclock
-from dataclasses import dataclass
 from decimal import ROUND_FLOOR, Decimal
-from pathlib import Path
 
-import numba
 import numpy as np
 
-from orchestrator.config import ConfigError, CosimConfig, GroundMotionConfig
-from orchestrator.fmi import FmuError
-from orchestrator.ground_motion import G, GroundMotion, from_at2, from_files, sine, sine_case, synthetic
-from orchestrator.observers import CriteriaRecorder, HistoryRecorder
-from orchestrator.static_start import StaticStartError, static_start
+from orchestrator.algorithm import ZhaiSequence, simulate
+from orchestrator.config import ConfigError, CosimConfig
+from orchestrator.ground_motion import GroundMotion, from_config
+from orchestrator.observers import (CriteriaRecorder, Divergence, DivergenceGuard, GroundInput, HistoryRecorder,
+                                    Interrupt, LeaveBridge, Progress, StopAtDerailment)
+from orchestrator.static_start import static_start
 from orchestrator.system import System
 from subsystems.interface import WHEELS, WHEELSETS
 
 #: Displacements beyond these bounds mean the run has left physics (m): the car is far off the
 #: track or the structure deforms by metres. The run stops there.
 DISPLACEMENT_BOUND = 2.0
-#: Extra run time after the last wheelset leaves the bridge, with 'auto' stop (s).
+#: With 'auto' stop, the run ends when the last wheelset is this far past the bridge's end (m).
 LEAVE_MARGIN = 0.0
 #: Zhai's velocity predictor is the Adams-Bashforth 2 formula; on the damping of the lateral
 #: creep force (c = dFy/dv, about f22/V) acting on the light lateral rail mode it is stable only
@@ -47,39 +37,6 @@ LEAVE_MARGIN = 0.0
 #: a scenario with h c / M above this bound at the static state: dynamic wheel loads up to twice
 #: the static ones raise c by 2^(2/3) = 1.59 (Hertz: c ~ ab ~ N^(2/3)), still below 1.
 CREEP_STABILITY_LIMIT = 0.6
-
-
-class Divergence(RuntimeError):
-    """The run left physics or an FMU failed: names the step, time, unit and variable."""
-
-
-@dataclass
-class RunResult:
-    summary: dict
-    directory: Path | None
-    history: HistoryRecorder
-    recorder: CriteriaRecorder
-
-
-def build_ground_motion(cfg: GroundMotionConfig) -> GroundMotion | None:
-    """The record the scenario asks for, scaled and with the components it asks for."""
-    if cfg.source == "none":
-        return None
-    if cfg.source == "synthetic":
-        s = cfg.synthetic
-        gm = synthetic(duration=s["duration"], dt=s["dt"], site=s["site"], seed=s["seed"], vh_ratio=s["vh_ratio"])
-    elif cfg.source == "at2":
-        gm = from_at2(cfg.at2["lateral"], cfg.at2["vertical"])
-    elif cfg.source == "record":
-        gm = from_files(cfg.record["lateral"], cfg.record["vertical"], cfg.record["format"])
-    else:
-        s = cfg.sine
-        gm = sine_case(s["case"]) if s["case"] is not None else sine(s["amplitude"], s["frequency"], s["cycles"])
-    if cfg.pga_lateral_g is not None:
-        gm = gm.scaled_to(cfg.pga_lateral_g)
-    if cfg.components == "L":
-        gm = gm.lateral_only()
-    return gm
 
 
 def floor_significant(x: float, digits: int = 2) -> str:
@@ -104,15 +61,6 @@ def check_stop_time(value: float, step: float, where: str) -> None:
 
 #: the longest run accepted (2e9 steps: 55 h of simulated time at 1e-4 s)
 MAX_STEPS = 2e9
-
-
-@numba.njit(cache=True)
-def first_out_of_bounds(values, index, bound):
-    for k in range(index.shape[0]):
-        x = values[index[k]]
-        if not (abs(x) <= bound):  # also catches NaN
-            return k
-    return -1
 
 
 def _check_overrides(system: System, config: CosimConfig) -> None:
@@ -161,7 +109,7 @@ class Master:
             check_stop_time(stop_time, config.step, f"{config.path}: stop time")
         elif config.stop_time is not None:
             check_stop_time(config.stop_time, config.step, f"{config.path} [simulation].stop_time")
-        self.ground = ground if ground is not None else build_ground_motion(config.ground_motion)
+        self.ground = ground if ground is not None else from_config(config.ground_motion)
         self._stop_time = stop_time if stop_time is not None else config.stop_time
         self._duration()  # 'auto' without a record, or a record shorter than a step: refused before any FMU loads
         self.system = System(config.units) if unit_factory is None else System(config.units, unit_factory)
@@ -227,94 +175,61 @@ class Master:
         if not self.ground.duration >= self.h:
             raise ConfigError(f"{self.config.path} [simulation].stop_time: 'auto' ends with the record "
                               f"({self.ground.name}, {self.ground.duration:g} s), shorter than one step ({self.h:g} s)")
-        return self.ground.duration
+        return self.config.settle_time + self.ground.duration
 
-    def run(self, progress: bool = True, ctrl_c: "CtrlC | None" = None) -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
+    def run(self, progress: bool = True, ctrl_c: "CtrlC | None" = None, stop_at_derailment: bool = False,
+            observers: tuple = ()) -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
         """Step to the end. ``ctrl_c``: a :class:`CtrlC` already catching Ctrl-C (run_config
-        installs one before the FMUs load); default: one for the stepping alone."""
+        installs one before the FMUs load); default: one for the stepping alone.
+        ``stop_at_derailment``: end at the first exceedance of a verdict criterion.
+        ``observers``: more observers, told every step after the criteria and the history."""
         if ctrl_c is None:
             with CtrlC() as own:
-                return self._run(progress, own)
-        return self._run(progress, ctrl_c)
+                return self._run(progress, own, stop_at_derailment, observers)
+        return self._run(progress, ctrl_c, stop_at_derailment, observers)
 
-    def _run(self, progress: bool, ctrl_c: "CtrlC") -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
-        sys_ = self.system
-        h = self.h
+    def _n_steps(self) -> int:
+        """Steps to run: to the stop time, or with 'auto' to the end of the settle time plus the
+        record, but no further than the car leaving the bridge (a 1e6-point record, a 30 s
+        crossing: the record and the history are sized to the run, not to the record)."""
+        sys_, h = self.system, self.h
         n_steps = int(math.floor(self._duration() / h + 1e-9))
         leave_x = self._bridge_end()
         if self._stop_time is None and leave_x is not None:
-            # 'auto' ends when the car leaves the bridge: size the record and the history to that
-            # run, not to a record that may be far longer (a 1e6-point record, a 30 s crossing)
             speed = float(sys_.values[sys_.index["speed"]])
             if speed > 0.0:
-                t_leave = (leave_x - float(sys_.values[sys_.index["ws4.x"]])) / speed
+                t_leave = (leave_x - float(sys_.values[sys_.index[f"ws{WHEELSETS[-1]}.x"]])) / speed
                 n_steps = min(n_steps, max(1, int(math.ceil(t_leave / h)) + 10))
-        every = max(1, int(round(self.config.output_interval / h)))
-        history = HistoryRecorder(sys_.names, n_steps, every)
-        recorder = CriteriaRecorder(sys_, self.static_loads, self.config.criteria)
-        if self.ground is not None:
-            gm = self.ground.resampled(h, duration=n_steps * h)
-            ag_y, ag_z = gm.lateral, gm.vertical
-        else:
-            ag_y = ag_z = np.zeros(n_steps + 1)
-        v = sys_.values
-        gy, gz = sys_.index["ground.ay"], sys_.index["ground.az"]
-        bound_idx = sys_.idx([n for n in sys_.names if n.split(".")[-1] in
-                              ("y", "z", "rail_y", "rail_z", "deck_y", "deck_z")])
-        last_x = sys_.index["ws4.x"]
-        units = sys_.units
-        veh, tb, con = units["vehicle"], units["track_bridge"], units["contact"]
-        v[gy], v[gz] = ag_y[0], ag_z[0]
-        history.record(0, 0.0, v)
-        status, message, n = "completed", "", 0
-        interrupted = ctrl_c.flag
-        bar = _progress(n_steps, progress)
-        t_wall = wallclock.perf_counter()
-        try:
-            for n in range(n_steps):
-                if interrupted:
-                    status, message = "interrupted", f"interrupted by the user at step {n} (t = {n * h:.6g} s)"
-                    break
-                t = n * h
-                v[gy] = ag_y[n]
-                v[gz] = ag_z[n]
-                sys_.push("vehicle")
-                sys_.push("track_bridge")
-                veh.do_step(t, h)
-                tb.do_step(t, h)
-                sys_.pull("vehicle")
-                sys_.pull("track_bridge")
-                sys_.push("contact")
-                con.do_step(t, h)
-                sys_.pull("contact")
-                t1 = (n + 1) * h
-                v[gy] = ag_y[n + 1]
-                v[gz] = ag_z[n + 1]
-                bad = recorder.update(v, t1)
-                out = first_out_of_bounds(v, bound_idx, DISPLACEMENT_BOUND)
-                if bad >= 0 or out >= 0:
-                    name = sys_.names[bound_idx[out]] if out >= 0 else _first_nonfinite(sys_, v)
-                    raise Divergence(f"diverged at step {n + 1} (t = {t1:.6g} s): unit {sys_.owner[name]}, "
-                                     f"variable {name} = {v[sys_.index[name]]!r}")
-                history.record(n + 1, t1, v)
-                if bar is not None and (n + 1) % 1000 == 0:
-                    bar.update(1000)
-                if leave_x is not None and v[last_x] > leave_x and self._stop_time is None:
-                    status, message = "completed", "the car left the bridge"
-                    n += 1
-                    break
-            else:
-                n = n_steps
-        except (Divergence, FmuError) as exc:
-            status, message = "diverged", str(exc)
-        except KeyboardInterrupt:  # Ctrl-C outside the FMUs' code: keep what was recorded
-            status, message = "interrupted", f"interrupted by the user at step {n} (t = {n * h:.6g} s)"
-        finally:
-            if bar is not None:
-                bar.close()
-        wall = wallclock.perf_counter() - t_wall
-        return history, recorder, {"status": status, "message": message, "steps": n, "end_time_s": n * h,
-                                   "wall_time_s": wall, "us_per_step": wall / max(n, 1) * 1e6}
+        return n_steps
+
+    def ground_series(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Lateral and vertical ground acceleration at t_n = n h, n = 0..n_steps (m/s2): zero
+        through the settle time, then the record, zero after it."""
+        settle = int(round(self.config.settle_time / self.h))
+        ag_y, ag_z = np.zeros(n_steps + 1), np.zeros(n_steps + 1)
+        if self.ground is not None and n_steps >= settle:
+            gm = self.ground.resampled(self.h, duration=(n_steps - settle) * self.h)
+            k = min(gm.lateral.size, n_steps + 1 - settle)
+            ag_y[settle:settle + k], ag_z[settle:settle + k] = gm.lateral[:k], gm.vertical[:k]
+        return ag_y, ag_z
+
+    def _run(self, progress: bool, ctrl_c: "CtrlC", stop_at_derailment: bool = False,
+             observers: tuple = ()) -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
+        sys_ = self.system
+        n_steps = self._n_steps()
+        history = HistoryRecorder(sys_.names, n_steps, max(1, int(round(self.config.output_interval / self.h))))
+        criteria = CriteriaRecorder(sys_, self.static_loads, self.config.criteria)
+        watch = [DivergenceGuard(sys_, DISPLACEMENT_BOUND), criteria, history, *observers]
+        if stop_at_derailment:
+            watch.append(StopAtDerailment(criteria))
+        leave_x = self._bridge_end()
+        if leave_x is not None and self._stop_time is None:
+            watch.append(LeaveBridge(sys_, leave_x))
+        watch.append(Interrupt(ctrl_c.flag))
+        if progress:
+            watch.append(Progress(n_steps))
+        info = simulate(ZhaiSequence(sys_, self.h), n_steps, [GroundInput(sys_, *self.ground_series(n_steps))], watch)
+        return history, criteria, info
 
     def _bridge_end(self) -> float | None:
         """End of the bridge along the line, from the design summary the track_bridge unit
@@ -329,71 +244,3 @@ class Master:
 
     def close(self) -> None:
         self.system.close()
-
-
-def _first_nonfinite(system: System, values: np.ndarray) -> str:
-    bad = np.flatnonzero(~np.isfinite(values))
-    return system.names[int(bad[0])] if bad.size else "?"
-
-
-def _progress(total: int, enabled: bool):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="step", unit_scale=True, desc="co-simulation", smoothing=0.1)
-
-
-def summarise(master: Master, history: HistoryRecorder, recorder: CriteriaRecorder, info: dict) -> dict:
-    from orchestrator.observers import AXLE, LATERAL, QP, UNLOADING, UPLIFT, wheel_label
-
-    verdict = recorder.verdict()
-    peak = recorder.peak
-
-    def per_wheel(c):
-        return {wheel_label(w): float(peak[c, w]) for w in range(len(WHEELS))}
-
-    cfg = master.config
-    return {
-        "status": info["status"],
-        "message": info["message"],
-        "derailed": verdict.derailed,
-        "derailment": None if not verdict.derailed else
-        {"criterion": verdict.criterion, "wheel": verdict.wheel, "time_s": verdict.time},
-        "max_uplift_m": float(peak[UPLIFT].max()),
-        "max_lateral_displacement_m": float(peak[LATERAL].max()),
-        "max_derailment_coefficient": float(peak[QP].max()),
-        "max_unloading_rate": float(peak[UNLOADING].max()),
-        "max_axle_lateral_force_N": float(peak[AXLE, :len(WHEELSETS)].max()),
-        "max_wheel_load_N": float(recorder.fz_max.max()),
-        "min_wheel_load_N": float(np.min(recorder.p0 * (1.0 - peak[UNLOADING]))),
-        "pga_lateral_g": float(recorder.pga[0] / G),
-        "pga_vertical_g": float(recorder.pga[1] / G),
-        "pda_lateral_g": float(recorder.pda[0] / G),
-        "pda_vertical_g": float(recorder.pda[1] / G),
-        "pda_lateral_before_derailment_g": float(recorder.pda_before[0] / G),
-        "pda_vertical_before_derailment_g": float(recorder.pda_before[1] / G),
-        # other readings of DID (README), each up to the derailment: beneath the car relative to the
-        # ground; at the monitor midspan, absolute and relative
-        "pda_lateral_relative_before_derailment_g": float(recorder.deck_peaks_before[0, 0] / G),
-        "pda_vertical_relative_before_derailment_g": float(recorder.deck_peaks_before[1, 0] / G),
-        "pda_lateral_midspan_before_derailment_g": float(recorder.deck_peaks_before[0, 1] / G),
-        "pda_vertical_midspan_before_derailment_g": float(recorder.deck_peaks_before[1, 1] / G),
-        "pda_lateral_midspan_relative_before_derailment_g": float(recorder.deck_peaks_before[0, 2] / G),
-        "pda_vertical_midspan_relative_before_derailment_g": float(recorder.deck_peaks_before[1, 2] / G),
-        "limits": {"uplift_m": cfg.criteria.uplift_limit, "lateral_displacement_m": cfg.criteria.lateral_limit,
-                   "derailment_coefficient": cfg.criteria.derailment_coefficient_limit,
-                   "unloading_rate": cfg.criteria.unloading_rate_limit, "axle_lateral_force_N": recorder.axle_limit},
-        "exceedances": recorder.exceedances(),
-        "per_wheel": {"uplift_m": per_wheel(UPLIFT), "lateral_displacement_m": per_wheel(LATERAL),
-                      "derailment_coefficient": per_wheel(QP), "unloading_rate": per_wheel(UNLOADING),
-                   "max_wheel_load_N": {wheel_label(w): float(f) for w, f in enumerate(recorder.fz_max)}},
-        "static_wheel_loads_N": {wheel_label(w): float(p) for w, p in enumerate(recorder.p0)},
-        "ground_motion": None if master.ground is None else
-        {"name": master.ground.name, "duration_s": master.ground.duration, "dt_s": master.ground.dt},
-        "fmus": master.system.describe(),
-        "run": info,
-        "step_s": master.h,
-        "creep_stability_hc_over_m": master.creep_stability,
-        "configuration": {"file": str(cfg.path), "scenario": cfg.raw},
-    }

@@ -1,4 +1,13 @@
-"""Observers of a run, updated at every step: derailment criteria and the decimated time history.
+"""Observers of a run and the input sources that feed it (libcosim's observer/manipulator split).
+
+The algorithm (orchestrator/algorithm.py) only steps and exchanges. Around it:
+- an *input source* sets signals in the value vector before the values at a step are used
+  (``set_inputs(n, t, values)``, called for t_0 before the first step and for t_n+1 after each
+  step, so observers and the next step see the inputs of their time); the ground motion is one;
+- an *observer* is told the start (``start(0, t0, values)``) and every completed step
+  (``step_complete(n, t_n, values)``, n = 1, 2, ...) and may ask to stop by returning a
+  :class:`Stop`; ``finish()`` is called once at the end, however the run ended. A new
+  criterion or stopping rule is one small class and one line in the master's list.
 
 The criteria recorder follows the paper (Jin et al. 2016, section 2.4) and GB/T 5599-2019:
 wheel uplift (vertical derailment, 28 mm) and lateral wheel-rail displacement (lateral
@@ -21,29 +30,173 @@ from subsystems.interface import WHEELS, WHEELSETS
 QP_MIN_LOAD_FRACTION = 0.05
 N_WHEELS = len(WHEELS)
 N_WHEELSETS = len(WHEELSETS)
+#: criteria, rows of CriteriaRecorder.peak (the order of config.CRITERIA_NAMES)
 UPLIFT, LATERAL, QP, UNLOADING, AXLE = range(5)
+#: rows of the wheel index table passed to update_criteria: value-vector index of each wheel's
+#: Fx, Fy, Fz, uplift and dy (columns: wheels in WHEELS order)
+W_FX, W_FY, W_FZ, W_UPLIFT, W_DY = range(5)
+#: rows of the acceleration-peak table (columns: lateral, vertical), m/s2: the deck beneath the
+#: car (PDA), the ground (PGA), and the deck up to the first verdict exceedance
+ACC_PDA, ACC_PGA, ACC_PDA_BEFORE = range(3)
+
+
+@dataclass(frozen=True)
+class Stop:
+    """An observer's request to end the run after the current step."""
+
+    status: str    # "completed" or "interrupted"
+    message: str
+
+
+class Observer:
+    """Base observer: sees every step, asks nothing (subclasses override what they need)."""
+
+    def start(self, n: int, t: float, values: np.ndarray) -> Stop | None:
+        return self.step_complete(n, t, values)
+
+    def step_complete(self, n: int, t: float, values: np.ndarray) -> Stop | None:
+        return None
+
+    def finish(self) -> None:
+        pass
+
+
+class Divergence(RuntimeError):
+    """The run left physics or an FMU failed: names the step, time, unit and variable."""
 
 
 @numba.njit(cache=True)
-def update_criteria(values, fx_i, fy_i, fz_i, uplift_i, dy_i, deck_ay_i, deck_az_i, ground_i, p0, limits,
-                    peak, peak_time, first_time, first_where, pda, pga, verdict_mask, pda_before, fz_max, t):
-    """Update the per-wheel peaks (peak[criterion, wheel]) and first exceedance times.
+def first_bad_value(values, bounded, bound):
+    """Index into ``values`` of the first non-finite value, else of the first ``values[bounded[k]]``
+    with |x| > ``bound``; -1 if none."""
+    for i in range(values.shape[0]):
+        if not math.isfinite(values[i]):
+            return i
+    for k in range(bounded.shape[0]):
+        if not (abs(values[bounded[k]]) <= bound):
+            return bounded[k]
+    return -1
 
-    Wheel criteria use wheel index 0..7; the axle force uses wheelset index 0..3. ``pda_before``
-    follows ``pda`` until a verdict criterion (``verdict_mask``) is first exceeded: the deck
-    shaking that led to the derailment, without the impacts of a car already off its rails.
-    ``fz_max[w]`` is the largest wheel load of each wheel at any step (impacts included).
-    Returns the index of the first non-finite input value found, or -1."""
-    for w in range(fz_i.shape[0]):
-        fz = values[fz_i[w]]
-        fy = values[fy_i[w]]
-        if not (math.isfinite(fz) and math.isfinite(fy) and math.isfinite(values[uplift_i[w]])
-                and math.isfinite(values[dy_i[w]]) and math.isfinite(values[fx_i[w]])):
+
+class DivergenceGuard(Observer):
+    """Raises :class:`Divergence` at the first step with a non-finite value or a displacement
+    beyond ``bound`` (m), naming the step, time, unit and variable."""
+
+    def __init__(self, system, bound: float):
+        self.system = system
+        self.bound = bound
+        self.bounded = system.idx([n for n in system.names if n.split(".")[-1] in
+                                   ("y", "z", "rail_y", "rail_z", "deck_y", "deck_z")])
+
+    def step_complete(self, n, t, values):
+        bad = first_bad_value(values, self.bounded, self.bound)
+        if bad >= 0:
+            name = self.system.names[bad]
+            raise Divergence(f"diverged at step {n} (t = {t:.6g} s): unit {self.system.owner[name]}, "
+                             f"variable {name} = {values[bad]!r}")
+        return None
+
+
+class GroundInput:
+    """Input source: the ground accelerations ``ground.ay``, ``ground.az`` at t_n from series
+    sampled at the communication step (index n; zero past their end)."""
+
+    def __init__(self, system, lateral: np.ndarray, vertical: np.ndarray):
+        self.iy, self.iz = system.index["ground.ay"], system.index["ground.az"]
+        self.lateral, self.vertical = lateral, vertical
+        self.n = lateral.shape[0]
+
+    def set_inputs(self, n: int, t: float, values: np.ndarray) -> None:
+        if n < self.n:
+            values[self.iy] = self.lateral[n]
+            values[self.iz] = self.vertical[n]
+        else:
+            values[self.iy] = values[self.iz] = 0.0
+
+
+class LeaveBridge(Observer):
+    """Stops the run once the last wheelset is past ``x_end`` (m along the line)."""
+
+    def __init__(self, system, x_end: float):
+        self.i = system.index[f"ws{WHEELSETS[-1]}.x"]
+        self.x_end = x_end
+
+    def step_complete(self, n, t, values):
+        return Stop("completed", "the car left the bridge") if values[self.i] > self.x_end else None
+
+
+class StopAtDerailment(Observer):
+    """Stops the run at the first step where a verdict criterion is exceeded: what a campaign
+    needs (the verdict, and DID, which is taken up to that step, are then known)."""
+
+    def __init__(self, criteria: "CriteriaRecorder"):
+        self.criteria = criteria
+
+    def step_complete(self, n, t, values):
+        v = self.criteria.verdict()
+        return Stop("completed", f"stopped at the derailment ({v.criterion}, {v.wheel}, t = {v.time:.6g} s)") \
+            if v.derailed else None
+
+
+class Interrupt(Observer):
+    """Ends the run as "interrupted" at the first step after a Ctrl-C (``flag``: a list that the
+    SIGINT handler appends to, see master.CtrlC)."""
+
+    def __init__(self, flag: list):
+        self.flag = flag
+
+    def step_complete(self, n, t, values):
+        return Stop("interrupted", f"interrupted by the user at step {n} (t = {t:.6g} s)") if self.flag else None
+
+
+class Progress(Observer):
+    """A progress bar over the planned steps, updated every 1000 steps."""
+
+    EVERY = 1000
+
+    def __init__(self, total: int):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="co-simulation", smoothing=0.1)
+
+    def step_complete(self, n, t, values):
+        if n > 0 and n % self.EVERY == 0:
+            self.bar.update(self.EVERY)
+        return None
+
+    def finish(self):
+        self.bar.close()
+
+
+@numba.njit(cache=True)
+def update_criteria(values, wheel_i, deck_i, ground_i, p0, limits, verdict_mask, peak, peak_time, first_time,
+                    first_where, acc, fz_max, t):
+    """Update the criteria with the values at time ``t`` (s).
+
+    values: the system's value vector; wheel_i (5, 8) int: value-vector index of each wheel's
+    Fx, Fy, Fz (N), uplift (m), dy (m) (rows W_FX..W_DY); deck_i (2, 4) int: each wheelset's
+    absolute deck acceleration beneath it, lateral and vertical (m/s2); ground_i (2,): ground.ay,
+    ground.az (m/s2); p0 (8,): static wheel loads (N); limits (5,): uplift (m), lateral (m), Q/P,
+    dP/P, axle force (N); verdict_mask (5,) bool: the criteria that decide the verdict.
+    Updated in place: peak, peak_time (5, 8): per-criterion, per-wheel peak and its time (the
+    axle force uses columns 0..3, one per wheelset); first_time (5,), first_where (5,): first
+    exceedance time (-1: none) and wheel or wheelset; acc (3, 2): peaks ACC_PDA, ACC_PGA,
+    ACC_PDA_BEFORE (the last follows PDA until a verdict criterion is first exceeded: the deck
+    shaking that led to the derailment, without the impacts of a car already off its rails);
+    fz_max (8,): the largest wheel load of each wheel at any step (impacts included).
+    Returns the index of the first wheel with a non-finite input value, or -1."""
+    for w in range(wheel_i.shape[1]):
+        fz = values[wheel_i[W_FZ, w]]
+        fy = values[wheel_i[W_FY, w]]
+        uplift = values[wheel_i[W_UPLIFT, w]]
+        dy = values[wheel_i[W_DY, w]]
+        if not (math.isfinite(fz) and math.isfinite(fy) and math.isfinite(uplift)
+                and math.isfinite(dy) and math.isfinite(values[wheel_i[W_FX, w]])):
             return w
         if fz > fz_max[w]:
             fz_max[w] = fz
-        measures = (values[uplift_i[w]], abs(values[dy_i[w]]),
-                    abs(fy) / fz if fz >= 0.05 * p0[w] else 0.0,
+        measures = (uplift, abs(dy),
+                    abs(fy) / fz if fz >= QP_MIN_LOAD_FRACTION * p0[w] else 0.0,
                     (p0[w] - fz) / p0[w])
         for c in range(4):
             m = measures[c]
@@ -53,41 +206,37 @@ def update_criteria(values, fx_i, fy_i, fz_i, uplift_i, dy_i, deck_ay_i, deck_az
             if m >= limits[c] and first_time[c] < 0.0:
                 first_time[c] = t
                 first_where[c] = w
-    for j in range(deck_ay_i.shape[0]):
-        h = abs(values[fy_i[2 * j]] + values[fy_i[2 * j + 1]])
+    for j in range(deck_i.shape[1]):
+        h = abs(values[wheel_i[W_FY, 2 * j]] + values[wheel_i[W_FY, 2 * j + 1]])
         if h > peak[AXLE, j]:
             peak[AXLE, j] = h
             peak_time[AXLE, j] = t
         if h >= limits[AXLE] and first_time[AXLE] < 0.0:
             first_time[AXLE] = t
             first_where[AXLE] = j
-        ay = abs(values[deck_ay_i[j]])
-        az = abs(values[deck_az_i[j]])
-        if ay > pda[0]:
-            pda[0] = ay
-        if az > pda[1]:
-            pda[1] = az
-    ay = abs(values[ground_i[0]])
-    az = abs(values[ground_i[1]])
-    if ay > pga[0]:
-        pga[0] = ay
-    if az > pga[1]:
-        pga[1] = az
+        for d in range(2):
+            a = abs(values[deck_i[d, j]])
+            if a > acc[ACC_PDA, d]:
+                acc[ACC_PDA, d] = a
+    for d in range(2):
+        a = abs(values[ground_i[d]])
+        if a > acc[ACC_PGA, d]:
+            acc[ACC_PGA, d] = a
     derailed = False
     for c in range(verdict_mask.shape[0]):
         if verdict_mask[c] and first_time[c] >= 0.0:
             derailed = True
     if not derailed:
-        pda_before[0] = pda[0]
-        pda_before[1] = pda[1]
+        acc[ACC_PDA_BEFORE, 0] = acc[ACC_PDA, 0]
+        acc[ACC_PDA_BEFORE, 1] = acc[ACC_PDA, 1]
     return -1
 
 
 @numba.njit(cache=True)
-def update_deck_peaks(values, deck_ay_i, deck_az_i, ground_i, monitor_i, first_time, verdict_mask, peaks):
+def update_deck_peaks(values, deck_i, ground_i, monitor_i, first_time, verdict_mask, peaks):
     """Alternative deck-acceleration peaks beside ``pda`` (readings of DID), updated only until a
     verdict criterion is first exceeded (as ``pda_before``): peaks[0, :] lateral, peaks[1, :]
-    vertical; column 0 the deck beneath the car relative to the ground (deck_a*_abs - ground.a*,
+    vertical (m/s2); deck_i, ground_i as for update_criteria; column 0 the deck beneath the car relative to the ground (deck_a*_abs - ground.a*,
     the bridge's own response as the paper's eq 15 writes it), column 1 the absolute acceleration
     at the monitor point (a fixed midspan), column 2 that point relative to the ground
     (monitor_i[0] < 0: no monitor point, columns 1 and 2 stay zero)."""
@@ -96,9 +245,9 @@ def update_deck_peaks(values, deck_ay_i, deck_az_i, ground_i, monitor_i, first_t
             return
     gy = values[ground_i[0]]
     gz = values[ground_i[1]]
-    for j in range(deck_ay_i.shape[0]):
-        ry = abs(values[deck_ay_i[j]] - gy)
-        rz = abs(values[deck_az_i[j]] - gz)
+    for j in range(deck_i.shape[1]):
+        ry = abs(values[deck_i[0, j]] - gy)
+        rz = abs(values[deck_i[1, j]] - gz)
         if ry > peaks[0, 0]:
             peaks[0, 0] = ry
         if rz > peaks[1, 0]:
@@ -129,17 +278,17 @@ def wheel_label(w: int) -> str:
     return f"ws{j}.{s}"
 
 
-class CriteriaRecorder:
-    """Per-step criteria over the value vector of a :class:`~orchestrator.system.System`."""
+class CriteriaRecorder(Observer):
+    """Per-step derailment criteria over the value vector of a :class:`~orchestrator.system.System`."""
 
     def __init__(self, system, static_loads: np.ndarray, criteria: CriteriaConfig):
         def idx(fmt):
             return system.idx([fmt.format(j=j, s=s) for j, s in WHEELS])
 
-        self.fx_i, self.fy_i, self.fz_i = idx("ws{j}.{s}.Fx"), idx("ws{j}.{s}.Fy"), idx("ws{j}.{s}.Fz")
-        self.uplift_i, self.dy_i = idx("ws{j}.{s}.uplift"), idx("ws{j}.{s}.dy")
-        self.deck_ay_i = system.idx([f"ws{j}.deck_ay_abs" for j in WHEELSETS])
-        self.deck_az_i = system.idx([f"ws{j}.deck_az_abs" for j in WHEELSETS])
+        self.wheel_i = np.stack([idx("ws{j}.{s}.Fx"), idx("ws{j}.{s}.Fy"), idx("ws{j}.{s}.Fz"),
+                                 idx("ws{j}.{s}.uplift"), idx("ws{j}.{s}.dy")])
+        self.deck_i = np.stack([system.idx([f"ws{j}.deck_ay_abs" for j in WHEELSETS]),
+                                system.idx([f"ws{j}.deck_az_abs" for j in WHEELSETS])])
         self.ground_i = system.idx(["ground.ay", "ground.az"])
         self.p0 = np.asarray(static_loads, dtype=float)
         axle_load_kn = 2.0 * float(np.mean(self.p0)) / 1e3
@@ -152,10 +301,8 @@ class CriteriaRecorder:
         self.peak_time = np.zeros((5, N_WHEELS))
         self.first_time = -np.ones(5)
         self.first_where = -np.ones(5, dtype=np.int64)
-        self.pda = np.zeros(2)
-        self.pda_before = np.zeros(2)
+        self.acc = np.zeros((3, 2))
         self.verdict_mask = np.array([name in criteria.verdict for name in CRITERIA_NAMES])
-        self.pga = np.zeros(2)
         self.fz_max = np.zeros(N_WHEELS)
         # readings of DID beside pda_before, up to the derailment (m/s2): [lateral, vertical] x
         # [beneath the car relative to the ground, monitor midspan absolute, monitor midspan relative]
@@ -163,15 +310,35 @@ class CriteriaRecorder:
         self.monitor_i = (system.idx(monitor) if all(n in system.index for n in monitor)
                           else -np.ones(2, dtype=np.int64))
         self.deck_peaks_before = np.zeros((2, 3))
+        self.system = system
+
+    @property
+    def pda(self) -> np.ndarray:
+        """Peak absolute deck acceleration beneath the car, [lateral, vertical] (m/s2)."""
+        return self.acc[ACC_PDA]
+
+    @property
+    def pga(self) -> np.ndarray:
+        return self.acc[ACC_PGA]
+
+    @property
+    def pda_before(self) -> np.ndarray:
+        """PDA up to the first exceedance of a verdict criterion (the paper's DID reading)."""
+        return self.acc[ACC_PDA_BEFORE]
 
     def update(self, values: np.ndarray, t: float) -> int:
-        bad = update_criteria(values, self.fx_i, self.fy_i, self.fz_i, self.uplift_i, self.dy_i, self.deck_ay_i,
-                              self.deck_az_i, self.ground_i, self.p0, self.limits, self.peak, self.peak_time,
-                              self.first_time, self.first_where, self.pda, self.pga, self.verdict_mask,
-                              self.pda_before, self.fz_max, t)
-        update_deck_peaks(values, self.deck_ay_i, self.deck_az_i, self.ground_i, self.monitor_i, self.first_time,
+        """Take the values at ``t``; returns the first wheel with a non-finite input, or -1."""
+        bad = update_criteria(values, self.wheel_i, self.deck_i, self.ground_i, self.p0, self.limits,
+                              self.verdict_mask, self.peak, self.peak_time, self.first_time, self.first_where,
+                              self.acc, self.fz_max, t)
+        update_deck_peaks(values, self.deck_i, self.ground_i, self.monitor_i, self.first_time,
                           self.verdict_mask, self.deck_peaks_before)
         return bad
+
+    def step_complete(self, n, t, values):
+        if n > 0:  # the criteria are taken from the first step on (t = 0 is the static start)
+            self.update(values, t)
+        return None
 
     def verdict(self) -> Verdict:
         hits = [(self.first_time[c], name) for c, name in enumerate(CRITERIA_NAMES)
@@ -196,7 +363,7 @@ class CriteriaRecorder:
         return out
 
 
-class HistoryRecorder:
+class HistoryRecorder(Observer):
     """The value vector sampled every ``every`` steps into a preallocated array."""
 
     def __init__(self, names: list[str], n_steps: int, every: int):
@@ -211,6 +378,10 @@ class HistoryRecorder:
             row[0] = t
             row[1:] = values
             self.count += 1
+
+    def step_complete(self, n, t, values):
+        self.record(n, t, values)
+        return None
 
     def data(self) -> np.ndarray:
         return self.rows[:self.count]

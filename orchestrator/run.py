@@ -20,7 +20,8 @@ import time
 from pathlib import Path
 
 from orchestrator.config import CosimConfig, load_config
-from orchestrator.master import CtrlC, Master, summarise
+from orchestrator.master import CtrlC, Master
+from orchestrator.summary import summarise
 from orchestrator.reports import plot_run, summary_table, write_csv, write_summary
 
 RUN_MARKER = ".quakerail-run"

@@ -197,7 +197,7 @@ def test_scenario_accepts_record_files_and_names_file_and_key(tmp_path):
                                           'vertical = "v.AT2"'), check_files=False)
     assert cfg.ground_motion.record["lateral"] == (tmp_path / "l.txt").resolve()
     assert cfg.ground_motion.record["format"] == "auto"
-    from orchestrator.master import build_ground_motion
+    from orchestrator.ground_motion import from_config as build_ground_motion
 
     gm = build_ground_motion(cfg.ground_motion)
     assert gm.pga_lateral_g == pytest.approx(0.2) and gm.pga_vertical_g == pytest.approx(0.1)

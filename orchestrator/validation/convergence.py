@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 from orchestrator.config import CosimConfig, load_config
-from orchestrator.master import build_ground_motion
+from orchestrator.ground_motion import from_config as build_ground_motion
 from orchestrator.search import HuntFill
 from orchestrator.validation import Check, Section, bound_check
 

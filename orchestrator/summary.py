@@ -1,0 +1,65 @@
+"""The summary of a run, built from its observers after the run (written as summary.json)."""
+from __future__ import annotations
+
+import numpy as np
+
+from orchestrator.ground_motion import G
+from orchestrator.observers import (AXLE, LATERAL, QP, UNLOADING, UPLIFT, CriteriaRecorder, HistoryRecorder,
+                                    wheel_label)
+from subsystems.interface import WHEELS, WHEELSETS
+
+
+def summarise(master, history: HistoryRecorder, recorder: CriteriaRecorder, info: dict) -> dict:
+    """The run's summary.json: status, verdict, peaks of every criterion (overall and per wheel),
+    PGA and PDA readings, limits, static loads, the FMUs and the scenario, from the observers of
+    a finished :meth:`~orchestrator.master.Master.run` (``info``: what the algorithm returned)."""
+    verdict = recorder.verdict()
+    peak = recorder.peak
+
+    def per_wheel(c):
+        return {wheel_label(w): float(peak[c, w]) for w in range(len(WHEELS))}
+
+    cfg = master.config
+    return {
+        "status": info["status"],
+        "message": info["message"],
+        "derailed": verdict.derailed,
+        "derailment": None if not verdict.derailed else
+        {"criterion": verdict.criterion, "wheel": verdict.wheel, "time_s": verdict.time},
+        "max_uplift_m": float(peak[UPLIFT].max()),
+        "max_lateral_displacement_m": float(peak[LATERAL].max()),
+        "max_derailment_coefficient": float(peak[QP].max()),
+        "max_unloading_rate": float(peak[UNLOADING].max()),
+        "max_axle_lateral_force_N": float(peak[AXLE, :len(WHEELSETS)].max()),
+        "max_wheel_load_N": float(recorder.fz_max.max()),
+        "min_wheel_load_N": float(np.min(recorder.p0 * (1.0 - peak[UNLOADING]))),
+        "pga_lateral_g": float(recorder.pga[0] / G),
+        "pga_vertical_g": float(recorder.pga[1] / G),
+        "pda_lateral_g": float(recorder.pda[0] / G),
+        "pda_vertical_g": float(recorder.pda[1] / G),
+        "pda_lateral_before_derailment_g": float(recorder.pda_before[0] / G),
+        "pda_vertical_before_derailment_g": float(recorder.pda_before[1] / G),
+        # other readings of DID (README), each up to the derailment: beneath the car relative to the
+        # ground; at the monitor midspan, absolute and relative
+        "pda_lateral_relative_before_derailment_g": float(recorder.deck_peaks_before[0, 0] / G),
+        "pda_vertical_relative_before_derailment_g": float(recorder.deck_peaks_before[1, 0] / G),
+        "pda_lateral_midspan_before_derailment_g": float(recorder.deck_peaks_before[0, 1] / G),
+        "pda_vertical_midspan_before_derailment_g": float(recorder.deck_peaks_before[1, 1] / G),
+        "pda_lateral_midspan_relative_before_derailment_g": float(recorder.deck_peaks_before[0, 2] / G),
+        "pda_vertical_midspan_relative_before_derailment_g": float(recorder.deck_peaks_before[1, 2] / G),
+        "limits": {"uplift_m": cfg.criteria.uplift_limit, "lateral_displacement_m": cfg.criteria.lateral_limit,
+                   "derailment_coefficient": cfg.criteria.derailment_coefficient_limit,
+                   "unloading_rate": cfg.criteria.unloading_rate_limit, "axle_lateral_force_N": recorder.axle_limit},
+        "exceedances": recorder.exceedances(),
+        "per_wheel": {"uplift_m": per_wheel(UPLIFT), "lateral_displacement_m": per_wheel(LATERAL),
+                      "derailment_coefficient": per_wheel(QP), "unloading_rate": per_wheel(UNLOADING),
+                   "max_wheel_load_N": {wheel_label(w): float(f) for w, f in enumerate(recorder.fz_max)}},
+        "static_wheel_loads_N": {wheel_label(w): float(p) for w, p in enumerate(recorder.p0)},
+        "ground_motion": None if master.ground is None else
+        {"name": master.ground.name, "duration_s": master.ground.duration, "dt_s": master.ground.dt},
+        "fmus": master.system.describe(),
+        "run": info,
+        "step_s": master.h,
+        "creep_stability_hc_over_m": master.creep_stability,
+        "configuration": {"file": str(cfg.path), "scenario": cfg.raw},
+    }
