@@ -93,7 +93,7 @@ class DivergenceGuard(Observer):
         if bad >= 0:
             name = self.system.names[bad]
             raise Divergence(f"diverged at step {n} (t = {t:.6g} s): unit {self.system.owner[name]}, "
-                             f"variable {name} = {values[bad]!r}")
+                             f"variable {name} = {float(values[bad])!r}")
         return None
 
 
