@@ -86,7 +86,8 @@ def test_coupling_order_and_data_flow():
         assert con[3]["ws1.y"] == (n + 1) * H          # the vehicle's prediction for t_n+1
         assert veh[3]["ws1.L.Fz"] == 1000.0 * n        # F(t_n): the contact's output of step n-1
         assert tb[3]["ws1.L.Fz"] == 1000.0 * n
-        assert tb[3]["ws1.x"] == veh[3]["ws1.L.Fz"] - (1000.0 if n else 0.0) or n == 0
+        # the vehicle's outputs after step n-1 (ws1.x echoes the force it had then) feed track_bridge
+        assert tb[3]["ws1.x"] == 1000.0 * max(n - 1, 0)
 
 
 def test_time_is_step_count_times_step():
