@@ -276,3 +276,24 @@ def test_stop_at_derailment_stops_at_the_verdict_step():
 
 def test_criteria_names_order_matches_rows():
     assert CRITERIA_NAMES.index("uplift") == UPLIFT and CRITERIA_NAMES.index("axle_lateral_force") == AXLE
+
+
+# -- settle time ---------------------------------------------------------------------------------
+def test_settle_time_delays_the_record():
+    """[simulation] settle_time: the ground stays still for that time, then the record runs from
+    its first sample; 'auto' runs settle time plus record."""
+    from types import SimpleNamespace
+
+    from orchestrator.ground_motion import GroundMotion
+    from orchestrator.master import Master
+
+    record = GroundMotion(0.01, np.array([1.0, 2.0, 3.0]), np.array([-1.0, -2.0, -3.0]), "ramp")
+    fake = SimpleNamespace(config=SimpleNamespace(settle_time=0.02, path="x.toml"), h=0.005, ground=record,
+                           _stop_time=None)
+    ay, az = Master.ground_series(fake, 12)
+    np.testing.assert_allclose(ay, [0, 0, 0, 0, 1.0, 1.5, 2.0, 2.5, 3.0, 0, 0, 0, 0])
+    np.testing.assert_allclose(az, -ay)
+    assert Master._duration(fake) == pytest.approx(0.02 + 0.02)
+    fake.config.settle_time = 0.0
+    ay, _ = Master.ground_series(fake, 4)
+    np.testing.assert_allclose(ay, [1.0, 1.5, 2.0, 2.5, 3.0])
