@@ -115,7 +115,17 @@ def _names(items) -> str:
     return ", ".join(_name(i) for i in items)
 
 
-def _check(table: dict, schema: dict[str, Key], where: str) -> dict[str, Any]:
+def check_table(table: dict, schema: dict[str, Key], where: str) -> dict[str, Any]:
+    """Validate one TOML table against its schema (key name -> Key) and return it completed.
+
+    ``where`` names the file and table in the messages (e.g. ``"cosim.toml [criteria]"``).
+    Raises ConfigError for a value that is not a table, an unknown key (listing the allowed
+    ones), a missing required key, a wrong type (a bool is no number), a value outside the
+    key's choices, or a number that is not finite or breaks the key's positive / nonnegative
+    bound. Missing optional keys get a copy of their default, so the caller may change the
+    result without changing the schema. Used by the scenario loader here and the study loader
+    (orchestrator.ida).
+    """
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: expected a table (keys {', '.join(schema)}), got {_show(table)}")
     unknown = sorted(set(table) - set(schema))
@@ -271,7 +281,7 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
     if unknown:
         raise ConfigError(f"{where}: unknown table(s) {_names(unknown)}; allowed: {', '.join(TOP)}")
     base = path.resolve().parent
-    sim = _check(raw.get("simulation", {}), SIMULATION, f"{where} [simulation]")
+    sim = check_table(raw.get("simulation", {}), SIMULATION, f"{where} [simulation]")
     stop = sim["stop_time"]
     if isinstance(stop, str):
         if stop != "auto":
@@ -294,7 +304,7 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
     for role in ROLES:
         if role not in units_raw:
             raise ConfigError(f"{where} [units.{role}]: missing; every role needs an FMU")
-        u = _check(units_raw[role], UNIT, f"{where} [units.{role}]")
+        u = check_table(units_raw[role], UNIT, f"{where} [units.{role}]")
         params = {}
         for name, value in u["parameters"].items():
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -307,8 +317,8 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
             _check_fmu(fmu, f"{where} [units.{role}].fmu")
         units[role] = UnitConfig(role, fmu, params)
 
-    gm = _check(raw.get("ground_motion", {}), GROUND, f"{where} [ground_motion]")
-    synth = _check(gm["synthetic"], SYNTHETIC, f"{where} [ground_motion.synthetic]")
+    gm = check_table(raw.get("ground_motion", {}), GROUND, f"{where} [ground_motion]")
+    synth = check_table(gm["synthetic"], SYNTHETIC, f"{where} [ground_motion.synthetic]")
     _generated(check_synthetic, f"{where} [ground_motion.synthetic]", synth["duration"], synth["dt"],
                synth["site"], synth["seed"], synth["vh_ratio"])
     at2: dict[str, Any] = {}
@@ -316,22 +326,22 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
     for table, schema in (("at2", AT2), ("record", RECORD)):
         if gm["source"] != table:
             if gm[table]:
-                _check(gm[table], schema, f"{where} [ground_motion.{table}]")
+                check_table(gm[table], schema, f"{where} [ground_motion.{table}]")
             continue
-        files = _check(gm[table], schema, f"{where} [ground_motion.{table}]")
+        files = check_table(gm[table], schema, f"{where} [ground_motion.{table}]")
         for key in ("lateral", "vertical"):
             if files[key] is not None:
                 files[key] = _path(base, files[key], f"{where} [ground_motion.{table}].{key}")
                 check_record_file(files[key], files.get("format", "at2"), f"{where} [ground_motion.{table}].{key}")
         at2, record = (files, record) if table == "at2" else (at2, files)
-    sine = _check(gm["sine"], SINE, f"{where} [ground_motion.sine]")
+    sine = check_table(gm["sine"], SINE, f"{where} [ground_motion.sine]")
     if gm["source"] == "sine" and sine["case"] is None and (sine["amplitude"] is None or sine["frequency"] is None):
         raise ConfigError(f"{where} [ground_motion.sine]: give case = 1|2|3 or amplitude and frequency")
     if gm["source"] == "sine" and sine["case"] is None:
         _generated(check_sine, f"{where} [ground_motion.sine]", sine["amplitude"], sine["frequency"], sine["cycles"])
     ground = GroundMotionConfig(gm["source"], gm["components"], gm["pga_lateral_g"], synth, at2, sine, record)
 
-    crit = _check(raw.get("criteria", {}), CRITERIA, f"{where} [criteria]")
+    crit = check_table(raw.get("criteria", {}), CRITERIA, f"{where} [criteria]")
     bad = [c for c in crit["verdict"] if c not in CRITERIA_NAMES]
     if bad or not crit["verdict"]:
         raise ConfigError(f"{where} [criteria].verdict: unknown criterion {', '.join(map(str, bad)) or '(empty list)'}; "
@@ -339,7 +349,7 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
     criteria = CriteriaConfig(crit["uplift_limit"], crit["lateral_limit"], crit["derailment_coefficient_limit"],
                               crit["unloading_rate_limit"], crit["axle_lateral_force_limit"], tuple(crit["verdict"]))
 
-    out = _check(raw.get("output", {}), OUTPUT, f"{where} [output]")
+    out = check_table(raw.get("output", {}), OUTPUT, f"{where} [output]")
     return CosimConfig(path=path, step=float(sim["step"]), stop_time=None if stop is None else float(stop),
                        output_interval=float(sim["output_interval"]), settle_time=float(sim["settle_time"]),
                        units=units, ground_motion=ground, criteria=criteria,

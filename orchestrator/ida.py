@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.config import ConfigError, _check, check_record_file, load_config
+from orchestrator.config import ConfigError, check_record_file, check_table, load_config
 from orchestrator.ground_motion import FORMATS, GroundMotion, from_files
 from orchestrator.search import HuntFill
 from orchestrator.suite import EMBEDDED_SUITE
@@ -140,7 +140,7 @@ def load_study(path: Path | str) -> Study:
     if unknown:
         raise ConfigError(f"{where}: unknown table(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
     base = path.resolve().parent
-    st = _check(raw.get("study", {}), {
+    st = check_table(raw.get("study", {}), {
         "scenario": _k((str,), required=True, doc="base scenario file (units, step, criteria)"),
         "cases": _k((list,), ["L", "L+V"]),
         "criterion": _k((str,), "uplift", choices=("uplift", "lateral")),
@@ -155,12 +155,12 @@ def load_study(path: Path | str) -> Study:
     scenario = (base / st["scenario"]).resolve()
     if not scenario.is_file():
         raise ConfigError(f"{where} [study].scenario: file not found: {scenario}")
-    se = _check(raw.get("search", {}), {
+    se = check_table(raw.get("search", {}), {
         "start": _k((float, int), 0.05, positive=True), "step": _k((float, int), 0.05, positive=True),
         "growth": _k((float, int), 0.05, nonnegative=True), "tolerance": _k((float, int), 0.01, positive=True),
         "maximum": _k((float, int), 2.0, positive=True),
     }, f"{where} [search]")
-    rec = _check(raw.get("records", {}), {
+    rec = check_table(raw.get("records", {}), {
         "suite": _k((str,), "embedded", choices=("embedded", "files")),
         "count": _k((int,), len(EMBEDDED_SUITE), positive=True),
         "pair": _k((list,), []),
@@ -179,11 +179,11 @@ def load_study(path: Path | str) -> Study:
             if not isinstance(pair, dict):
                 raise ConfigError(f"{where} [[records.pair]] #{i + 1}: expected a table (name, lateral, vertical, "
                                   f"format), got {pair!r}")
-            p = _check(pair, {"name": _k((str,), required=True), "lateral": _k((str,), required=True),
-                              "vertical": _k((str,), None),
-                              "format": _k((str,), "auto", choices=FORMATS,
-                                           doc="auto: AT2 or two-column text, detected from the content")},
-                       f"{where} [[records.pair]] #{i + 1}")
+            p = check_table(pair, {"name": _k((str,), required=True), "lateral": _k((str,), required=True),
+                                   "vertical": _k((str,), None),
+                                   "format": _k((str,), "auto", choices=FORMATS,
+                                                doc="auto: AT2 or two-column text, detected from the content")},
+                            f"{where} [[records.pair]] #{i + 1}")
             check_record_name(p["name"], f"{where} [[records.pair]] #{i + 1}.name")
             files = []
             for key in ("lateral", "vertical"):
@@ -206,8 +206,8 @@ def load_study(path: Path | str) -> Study:
         if other != name:
             raise ConfigError(f"{where} [records]: record names {other!r} and {name!r} differ only in case; "
                               "their run folders would collide on a case-insensitive file system")
-    ex = _check(raw.get("execution", {}), {"workers": _k((int,), 0, nonnegative=True),
-                                           "scheduler": _k((str,), "")}, f"{where} [execution]")
+    ex = check_table(raw.get("execution", {}), {"workers": _k((int,), 0, nonnegative=True),
+                                                "scheduler": _k((str,), "")}, f"{where} [execution]")
     load_config(scenario)  # the base scenario must be valid too, before any run
     return Study(path, scenario, tuple(st["cases"]), st["criterion"], (base / st["output"]).resolve(),
                  tuple(records), se, ex["workers"] or (os.cpu_count() or 1), ex["scheduler"] or None,

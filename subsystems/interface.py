@@ -133,3 +133,41 @@ def role_variables(role: str) -> list[Variable]:
         return ROLES[role]()
     except KeyError:
         raise ValueError(f"unknown unit role {role!r}; roles: {', '.join(ROLES)}") from None
+
+
+# -- positions in the interface vectors, by name (pyro2 style), for the kernels that index them ---------
+def input_index(role: str, name: str) -> int:
+    """Position of the input ``name`` in the role's input vector (its inputs in interface order)."""
+    return [v.name for v in role_variables(role) if v.causality == INPUT].index(name)
+
+
+def output_index(role: str, name: str) -> int:
+    """Position of the output ``name`` in the role's output vector (its outputs in interface order)."""
+    return [v.name for v in role_variables(role) if v.causality == OUTPUT].index(name)
+
+
+_WS_QUANTITIES = [q for q, _, _ in _WS_KINEMATICS]
+_RAIL_QUANTITIES = [v.name.rsplit(".", 1)[1] for v in _rail_kinematics(INPUT) if v.name.startswith("ws1.L.")]
+
+#: offsets in one wheelset's kinematics block ws{j}.(y z roll yaw vy vz vroll vyaw)
+WS_Y, WS_Z, WS_ROLL, WS_YAW, WS_VY, WS_VZ, WS_VROLL, WS_VYAW = (
+    _WS_QUANTITIES.index(q) for q in ("y", "z", "roll", "yaw", "vy", "vz", "vroll", "vyaw"))
+#: offsets in one wheel's rail kinematics block ws{j}.{s}.(rail_y rail_z rail_vy rail_vz)
+RAIL_Y, RAIL_Z, RAIL_VY, RAIL_VZ = (_RAIL_QUANTITIES.index(q) for q in ("rail_y", "rail_z", "rail_vy", "rail_vz"))
+
+#: the contact unit's input vector: speed; the wheelsets' kinematics blocks (j = 1..4, one every
+#: CONTACT_WS_STRIDE); the wheels' rail blocks (WHEELS order, one every CONTACT_RAIL_STRIDE)
+CONTACT_IN_SPEED = input_index("contact", "speed")
+CONTACT_IN_WHEELSETS = input_index("contact", "ws1.y")
+CONTACT_WS_STRIDE = input_index("contact", "ws2.y") - CONTACT_IN_WHEELSETS
+CONTACT_IN_RAILS = input_index("contact", "ws1.L.rail_y")
+CONTACT_RAIL_STRIDE = input_index("contact", "ws1.R.rail_y") - CONTACT_IN_RAILS
+#: its output vector: the wheels' forces Fx Fy Fz (WHEELS order, offsets CONTACT_FX ..., one block
+#: every CONTACT_FORCE_STRIDE), then the wheels' contact states N uplift dy flange (offsets CONTACT_N ...)
+CONTACT_OUT_FORCES = output_index("contact", "ws1.L.Fx")
+CONTACT_FX, CONTACT_FY, CONTACT_FZ = (output_index("contact", f"ws1.L.F{c}") - CONTACT_OUT_FORCES for c in "xyz")
+CONTACT_FORCE_STRIDE = output_index("contact", "ws1.R.Fx") - CONTACT_OUT_FORCES
+CONTACT_OUT_STATES = output_index("contact", "ws1.L.N")
+CONTACT_N, CONTACT_UPLIFT, CONTACT_DY, CONTACT_FLANGE = (
+    output_index("contact", f"ws1.L.{q}") - CONTACT_OUT_STATES for q in ("N", "uplift", "dy", "flange"))
+CONTACT_STATE_STRIDE = output_index("contact", "ws1.R.N") - CONTACT_OUT_STATES

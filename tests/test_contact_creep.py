@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from subsystems.contact import kernels as K
 from subsystems.contact.data import KALKER_C
-from subsystems.contact.model import Evaluator, build_contact_model
+from subsystems.contact.model import Evaluator, build_contact_model, wheel_inputs
 from subsystems.contact.parameters import load_contact_parameters
 
 W_STATIC = 44010 * 9.81 / 8
@@ -56,7 +56,7 @@ def test_wheel_creep_force_is_kalker_linear_for_small_creepage(model):
     p = model.kernel_params.copy()
     p[K.P_MU] = 3.0
     out, diag = np.zeros(K.N_WHEEL_OUT), np.zeros((2, K.N_DIAG))
-    K.wheel_contact(20.0, 0.0, -7.0e-5, 0.0, 0.0, 0.001, 0.0, 0.0, 0.002, 0.0, 0.0, 0.0, 0.0,
+    K.wheel_contact(wheel_inputs(speed=20.0, z=-7.0e-5, vy=0.001, vyaw=0.002),
                     p, *model.table_args, np.zeros((2, K.N_FIELDS)), np.zeros(4), diag, out)
     d = diag[0]
     a, b = d[K.D_A], d[K.D_B]

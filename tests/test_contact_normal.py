@@ -18,7 +18,7 @@ from scipy.special import ellipe, ellipk
 
 from subsystems.contact import geometry as G
 from subsystems.contact import kernels as K
-from subsystems.contact.model import Evaluator, build_contact_model
+from subsystems.contact.model import Evaluator, build_contact_model, wheel_inputs
 from subsystems.contact.parameters import (ZHAI_WORN_COEFFICIENT, ZHAI_WORN_EXPONENT, load_contact_parameters)
 
 W_STATIC = 44010 * 9.81 / 8  # N, = 53.97 kN
@@ -92,8 +92,7 @@ def test_zhai_option(model):
     out = np.zeros(K.N_WHEEL_OUT)
     diag = np.zeros((2, K.N_DIAG))
     work = np.zeros((2, K.N_FIELDS))
-    K.wheel_contact(20.0, 0.0, -6.0e-5, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, p, *model.table_args, work, np.zeros(4),
-                    diag, out)
+    K.wheel_contact(wheel_inputs(speed=20.0, z=-6.0e-5), p, *model.table_args, work, np.zeros(4), diag, out)
     radius = diag[0, K.D_RADIUS]
     g = ZHAI_WORN_COEFFICIENT * radius ** ZHAI_WORN_EXPONENT
     assert diag[0, K.D_N] == pytest.approx((diag[0, K.D_DELTA] / g) ** 1.5, rel=1e-12)

@@ -15,8 +15,6 @@ tables are cached across runs (geometry.cache_dir).
 """
 from __future__ import annotations
 
-
-import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status

@@ -43,31 +43,20 @@ from pathlib import Path
 
 import numpy as np
 
+# the table layout (slots and fields) is the kernels' (the layer beneath)
+from subsystems.contact.kernels import (F_ANGLE, F_DR, F_GAP, F_GDY, F_GROLL, F_KR, F_KW, F_PRESENT, F_Y, FIELDS,
+                                        FLANGE, N_SLOTS, TREAD)
+from subsystems.contact.parameters import TrackGeometry
 from subsystems.contact.profiles import Profile, flange_zone_limit
 
 #: lateral sampling of the gap function (mm)
 GAP_STEP = 0.05
-#: layout of the per-slot table fields (last axis of ``ContactTables.slots``)
-FIELDS = ("present", "gap", "y", "dr", "angle", "k_wheel", "k_rail", "gap_dy", "gap_roll")
-F_PRESENT, F_GAP, F_Y, F_DR, F_ANGLE, F_KW, F_KR, F_GDY, F_GROLL = range(len(FIELDS))
-N_SLOTS = 2
-TREAD, FLANGE = 0, 1
 #: version of the table construction: part of the cache key
 TABLE_VERSION = 5
 _ABSENT = 1.0e6  # mm: gap where the wheel or the rail is absent
 #: mm: two minima separated by a lower hump are one contact valley (above the ~1e-3 mm steps of
 #: the published profile data, below the Hertz approaches of 0.05 ... 0.5 mm)
 MERGE_HUMP = 0.02
-
-
-@dataclass(frozen=True)
-class TrackGeometry:
-    """Where the wheels and rails sit (SI). Defaults: the paper's track (seed, section 2.4)."""
-
-    half_rolling_spacing: float = 0.7465  # b: half distance of the rolling circles (1493 mm)
-    half_gauge: float = 0.7175            # 1435 / 2
-    gauge_depth: float = 0.016            # gauge measured 16 mm below the rail top (China)
-    cant: float = 0.025                   # 1/40 (as a slope)
 
 
 @dataclass(frozen=True)
@@ -269,10 +258,10 @@ def _search(pair: PlacedPair, dy_mm: np.ndarray, roll: float) -> dict[str, np.nd
 
 # -- tables ------------------------------------------------------------------------------------------
 def table_key(pair: PlacedPair, grid: Grid) -> str:
-    """Cache key: the placed profile curves, track geometry, grid, and this module's source (so
-    that a change of the construction never reads a stale table)."""
+    """Cache key: the placed profile curves, track geometry, grid, table fields and this module's
+    source (so that a change of the construction never reads a stale table)."""
     h = hashlib.sha256()
-    h.update(f"step {GAP_STEP} {grid} {pair.track}".encode())
+    h.update(f"step {GAP_STEP} {grid} {pair.track} {FIELDS}".encode())
     for arr in (pair.wy, pair.wz, pair.ry, pair.rz):
         h.update(np.ascontiguousarray(arr).tobytes())
     h.update(f"{pair.flange_limit}".encode())

@@ -29,16 +29,34 @@ import numba
 import numpy as np
 
 from subsystems.contact.data import HERTZ_M, HERTZ_N, HERTZ_R, HERTZ_THETA_DEG, KALKER_C, KALKER_NU, KALKER_S
+from subsystems.interface import (CONTACT_DY, CONTACT_FLANGE, CONTACT_FORCE_STRIDE, CONTACT_FX, CONTACT_FY,
+                                  CONTACT_FZ, CONTACT_IN_RAILS, CONTACT_IN_SPEED, CONTACT_IN_WHEELSETS, CONTACT_N,
+                                  CONTACT_OUT_FORCES, CONTACT_OUT_STATES, CONTACT_RAIL_STRIDE, CONTACT_STATE_STRIDE,
+                                  CONTACT_UPLIFT, CONTACT_WS_STRIDE, INPUT, OUTPUT, RAIL_VY, RAIL_VZ, RAIL_Y, RAIL_Z,
+                                  WHEELS, WS_ROLL, WS_VROLL, WS_VY, WS_VYAW, WS_VZ, WS_Y, WS_YAW, WS_Z, role_variables)
 
-# parameter vector layout (see parameters.kernel_parameters)
+# parameter vector layout (see model.kernel_parameters)
 P_R0, P_B, P_E, P_NU, P_G, P_MU, P_NORMAL, P_VFLOOR, P_ZHAI_C, P_ZHAI_EXP, P_RSPIN = range(11)
 N_PARAMS = 11
 NORMAL_HERTZ, NORMAL_ZHAI = 0, 1
 
-# table fields (geometry.FIELDS)
-F_PRESENT, F_GAP, F_Y, F_DR, F_ANGLE, F_KW, F_KR, F_GDY, F_GROLL = range(9)
-N_FIELDS = 9
+#: layout of the per-slot table fields (last axis of geometry.ContactTables.slots)
+FIELDS = ("present", "gap", "y", "dr", "angle", "k_wheel", "k_rail", "gap_dy", "gap_roll")
+F_PRESENT, F_GAP, F_Y, F_DR, F_ANGLE, F_KW, F_KR, F_GDY, F_GROLL = range(len(FIELDS))
+N_FIELDS = len(FIELDS)
+#: contact slots of a wheel: the tread point and the flange point
+TREAD, FLANGE = 0, 1
 N_SLOTS = 2
+
+#: the table grid vector (model.ContactModel.table_args): first node and spacing in dy (m) and roll (rad)
+G_DY0, G_DDY, G_ROLL0, G_DROLL = range(4)
+N_GRID = 4
+
+#: kinematics vector of one LEFT(-equivalent) wheel, the input of wheel_contact: speed (m/s); the
+#: wheelset's y, z (m), roll, yaw (rad), vy, vz (m/s), vroll, vyaw (rad/s); the rail's y, z (m), vy, vz (m/s)
+(W_SPEED, W_Y, W_Z, W_ROLL, W_YAW, W_VY, W_VZ, W_VROLL, W_VYAW,
+ W_RAIL_Y, W_RAIL_Z, W_RAIL_VY, W_RAIL_VZ) = range(13)
+N_WHEEL_IN = 13
 
 # per-slot diagnostics written by wheel_contact (diag[slot, k])
 D_WEIGHT, D_DELTA, D_N, D_A, D_B, D_XI_X, D_XI_Y, D_SPIN, D_FX, D_FT, D_ANGLE, D_RADIUS, D_LAT, D_AB_A, D_AB_B = range(15)
@@ -53,7 +71,10 @@ _HERTZ_THETA = np.radians(HERTZ_THETA_DEG)
 
 @numba.njit(cache=True)
 def _interp1(xs, ys, x):
-    """Linear interpolation with clamping at the ends."""
+    """Linear interpolation with clamping at the ends.
+
+    xs (n,): ascending abscissae; ys (n,): values; x: the query point (units of xs). Returns y at x.
+    """
     n = xs.shape[0]
     if x <= xs[0]:
         return ys[0]
@@ -68,7 +89,11 @@ def _interp1(xs, ys, x):
 
 @numba.njit(cache=True)
 def _hermite(g0, d0, g1, d1, t, h):
-    """Cubic Hermite between values g0, g1 with derivatives d0, d1 over a step h, at t in [0, 1]."""
+    """Cubic Hermite between values g0, g1 with derivatives d0, d1 over a step h, at t in [0, 1].
+
+    g0, g1: end values (any unit u); d0, d1: end derivatives (u per unit of h); t (1): the
+    normalised position; h: the step. Returns the interpolated value (u).
+    """
     t2 = t * t
     t3 = t2 * t
     return ((2 * t3 - 3 * t2 + 1) * g0 + (t3 - 2 * t2 + t) * h * d0
@@ -78,7 +103,12 @@ def _hermite(g0, d0, g1, d1, t, h):
 @numba.njit(cache=True)
 def _hermite_cell(f, i, j, ti, tj, ddy, droll, k_val, k_dy, k_roll):
     """Gap in a cell from its corner values and exact derivatives: cubic Hermite along dy at the
-    two roll levels, then along roll with the roll derivatives interpolated linearly in dy."""
+    two roll levels, then along roll with the roll derivatives interpolated linearly in dy.
+
+    f (n_dy, n_roll, n_fields): a gap table, f[..., k_val] the gap (m), f[..., k_dy] its d/d(dy) (1),
+    f[..., k_roll] its d/d(roll) (m/rad); (i, j): the cell's lower corner; ti, tj (1): the position
+    in the cell; ddy (m), droll (rad): the grid spacing. Returns the gap (m).
+    """
     g_j0 = _hermite(f[i, j, k_val], f[i, j, k_dy], f[i + 1, j, k_val], f[i + 1, j, k_dy], ti, ddy)
     g_j1 = _hermite(f[i, j + 1, k_val], f[i, j + 1, k_dy], f[i + 1, j + 1, k_val], f[i + 1, j + 1, k_dy], ti, ddy)
     r_j0 = (1 - ti) * f[i, j, k_roll] + ti * f[i + 1, j, k_roll]
@@ -87,9 +117,15 @@ def _hermite_cell(f, i, j, ti, tj, ddy, droll, k_val, k_dy, k_roll):
 
 
 @numba.njit(cache=True)
-def interpolate_tables(slots, gap_min, dy0, ddy, roll0, droll, dy, roll, out):
+def interpolate_tables(slots, gap_min, grid, dy, roll, out):
     """Interpolate the contact tables at (dy, roll), clamped to the grid; returns the global
-    minimum of the gap and writes each slot's fields into out[slot, :].
+    minimum of the gap (m) and writes each slot's fields into out[slot, :].
+
+    slots (n_dy, n_roll, N_SLOTS, N_FIELDS): the slot tables (fields F_*, SI: m, rad, 1/m);
+    gap_min (n_dy, n_roll, 3): the global minimum of the gap (m) with its d/d(dy) (1) and
+    d/d(roll) (m/rad); grid (N_GRID,): first node and spacing, G_DY0, G_DDY (m), G_ROLL0, G_DROLL
+    (rad); dy (m): lateral wheel-rail displacement; roll (rad): relative roll; out (N_SLOTS,
+    N_FIELDS): written.
 
     Gaps are interpolated by cubic Hermite from their exact derivatives (errors O(h^4), where
     bilinear interpolation would be off by a few percent of the static penetration); the other
@@ -104,6 +140,10 @@ def interpolate_tables(slots, gap_min, dy0, ddy, roll0, droll, dy, roll, out):
       the present corners only, each corner's gap carried to the query point by its own
       gradient, out[slot, F_PRESENT] = their summed weight (0..1): the point fades in.
     """
+    dy0 = grid[G_DY0]
+    ddy = grid[G_DDY]
+    roll0 = grid[G_ROLL0]
+    droll = grid[G_DROLL]
     ndy = slots.shape[0]
     nroll = slots.shape[1]
     fi = (dy - dy0) / ddy
@@ -192,8 +232,8 @@ def interpolate_tables(slots, gap_min, dy0, ddy, roll0, droll, dy, roll, out):
 
 @numba.njit(cache=True)
 def hertz_coefficients(A, B):
-    """m, n, r of the Hertz table for relative curvatures A (rolling direction) and B (lateral),
-    both > 0; the auxiliary angle is clamped to the table's 10 ... 90 deg."""
+    """m, n, r (1) of the Hertz table for relative curvatures A (rolling direction) and B (lateral),
+    both > 0 (1/m); the auxiliary angle is clamped to the table's 10 ... 90 deg."""
     cos_t = abs(B - A) / (A + B)
     if cos_t > 1.0:
         cos_t = 1.0
@@ -215,7 +255,11 @@ def hertz_force(delta, A, B, E, nu):
 
 @numba.njit(cache=True)
 def hertz_semi_axes(N, A, B, E, nu):
-    """Semi-axes (a along the rolling direction x, b lateral) of the Hertz ellipse (m)."""
+    """Semi-axes (a along the rolling direction x, b lateral) of the Hertz ellipse (m).
+
+    N: normal force (N); A, B: relative curvatures (1/m); E: Young's modulus (Pa); nu: Poisson's
+    ratio (1). (0, 0) for N <= 0.
+    """
     if N <= 0.0:
         return 0.0, 0.0
     m, n, _ = hertz_coefficients(A, B)
@@ -229,7 +273,11 @@ def hertz_semi_axes(N, A, B, E, nu):
 def kalker_coefficients(a, b, nu, out):
     """Kalker's C11, C22, C23, C33 (Table E.3) for semi-axes a (x) and b (y), interpolated
     linearly in the ratio (clamped to 0.1 ... 10) and in nu between 0.25 and 0.3 (linear
-    extrapolation outside)."""
+    extrapolation outside).
+
+    a, b: semi-axes (m, any common unit: only a / b enters); nu: Poisson's ratio (1); out (4,):
+    written with the four coefficients (1).
+    """
     if a <= b:
         s = a / b
     else:
@@ -256,7 +304,10 @@ def kalker_coefficients(a, b, nu, out):
 @numba.njit(cache=True)
 def shen_hedrick_elkins(fx, fy, mu_n):
     """Scale the linear creep forces (fx, fy) so that their resultant F becomes
-    mu N [F/(mu N) - (F/(mu N))^2 / 3 + (F/(mu N))^3 / 27] (F <= 3 mu N), else mu N."""
+    mu N [F/(mu N) - (F/(mu N))^2 / 3 + (F/(mu N))^3 / 27] (F <= 3 mu N), else mu N.
+
+    fx, fy: linear creep forces (N); mu_n: friction limit mu N (N). Returns the saturated (fx, fy) (N).
+    """
     f = math.sqrt(fx * fx + fy * fy)
     if f <= 0.0 or mu_n <= 0.0:
         return 0.0, 0.0
@@ -273,7 +324,12 @@ def shen_hedrick_elkins(fx, fy, mu_n):
 def creep_forces(n_force, a_x, b_y, xi_x, xi_y, spin, G, nu, mu, kalker):
     """Longitudinal and lateral creep forces (N, on the wheel, contact axes) of one contact:
     Kalker's linear law  Fx = -G ab C11 xi_x,  Fy = -G ab C22 xi_y - G (ab)^1.5 C23 spin,
-    saturated by Shen-Hedrick-Elkins with the friction limit mu N. kalker: (4,) scratch."""
+    saturated by Shen-Hedrick-Elkins with the friction limit mu N.
+
+    n_force: normal force (N); a_x, b_y: Hertz semi-axes (m); xi_x, xi_y: creepages (1); spin:
+    spin creepage (1/m); G: shear modulus (Pa); nu: Poisson's ratio (1); mu: friction coefficient
+    (1); kalker (4,): scratch. (0, 0) for n_force <= 0.
+    """
     if n_force <= 0.0:
         return 0.0, 0.0
     kalker_coefficients(a_x, b_y, nu, kalker)
@@ -284,14 +340,30 @@ def creep_forces(n_force, a_x, b_y, xi_x, xi_y, spin, G, nu, mu, kalker):
 
 
 @numba.njit(cache=True)
-def wheel_contact(speed, y, z, roll, yaw, vy, vz, vroll, vyaw, rail_y, rail_z, rail_vy, rail_vz,
-                  p, slots, gap_min, dy0, ddy, roll0, droll, work, kalker, diag, out):
+def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out):
     """Forces on one LEFT(-equivalent) wheel, by the rail, in track axes; see the module doc.
 
-    out: Fx, Fy, Fz, N (total normal), uplift, dy, flange. diag[slot, :]: per contact point
-    (weight, normal approach, N, semi-axes, creepages, creep forces, angle, rolling radius,
-    lateral position from the wheelset centre). work: (2, N_FIELDS) scratch, kalker: (4,) scratch.
+    kin (N_WHEEL_IN,): the wheel's kinematics, W_* (m, rad, m/s, rad/s); p (N_PARAMS,): the
+    parameter vector, P_* (model.kernel_parameters); slots, gap_min, grid: the contact tables (see
+    interpolate_tables); work (N_SLOTS, N_FIELDS), kalker (4,): scratch; diag (N_SLOTS, N_DIAG):
+    written per contact point, D_* (weight 1, normal approach m, N in N, semi-axes m, creepages 1
+    and spin 1/m, creep forces N, angle rad, rolling radius m, lateral position from the wheelset
+    centre m, relative curvatures 1/m); out (N_WHEEL_OUT,): written, O_* (Fx, Fy, Fz, total
+    normal force N in N, uplift m, dy m, flange 0/1).
     """
+    speed = kin[W_SPEED]
+    y = kin[W_Y]
+    z = kin[W_Z]
+    roll = kin[W_ROLL]
+    yaw = kin[W_YAW]
+    vy = kin[W_VY]
+    vz = kin[W_VZ]
+    vroll = kin[W_VROLL]
+    vyaw = kin[W_VYAW]
+    rail_y = kin[W_RAIL_Y]
+    rail_z = kin[W_RAIL_Z]
+    rail_vy = kin[W_RAIL_VY]
+    rail_vz = kin[W_RAIL_VZ]
     r0 = p[P_R0]
     b = p[P_B]
     E = p[P_E]
@@ -303,7 +375,7 @@ def wheel_contact(speed, y, z, roll, yaw, vy, vz, vroll, vyaw, rail_y, rail_z, r
     lat_ref = b * cphi + r0 * sphi                 # wheel reference point from the wheelset centre
     dy = y + lat_ref - b - rail_y
     dz = z + b * sphi + r0 * (1.0 - cphi) - rail_z
-    gmin = interpolate_tables(slots, gap_min, dy0, ddy, roll0, droll, dy, roll, work)
+    gmin = interpolate_tables(slots, gap_min, grid, dy, roll, work)
     omega = speed / p[P_RSPIN]                     # wheel spin: the centred wheelset rolls without slip
     v_ref = max(speed, p[P_VFLOOR])
     fx_sum = 0.0
@@ -352,7 +424,7 @@ def wheel_contact(speed, y, z, roll, yaw, vy, vz, vroll, vyaw, rail_y, rail_z, r
         fy_sum += -n_force * st + ft_c * ct
         fz_sum += n_force * ct + ft_c * st
         n_sum += n_force
-        if s == 1 and n_force > 0.0:
+        if s == FLANGE and n_force > 0.0:
             flange = 1.0
         diag[s, D_WEIGHT] = w
         diag[s, D_DELTA] = delta
@@ -378,30 +450,49 @@ def wheel_contact(speed, y, z, roll, yaw, vy, vz, vroll, vyaw, rail_y, rail_z, r
     out[O_FLANGE] = flange
 
 
-# interface layout: inputs = speed, ws{j}.(y z roll yaw vy vz vroll vyaw) for j = 1..4,
-# ws{j}.{s}.(rail_y rail_z rail_vy rail_vz) for (j, s) in WHEELS;
-# outputs = ws{j}.{s}.(Fx Fy Fz) for every wheel, then ws{j}.{s}.(N uplift dy flange)
-N_INPUTS = 1 + 32 + 32
-N_OUTPUTS = 24 + 32
+N_WHEELS = len(WHEELS)
+N_INPUTS = sum(v.causality == INPUT for v in role_variables("contact"))
+N_OUTPUTS = sum(v.causality == OUTPUT for v in role_variables("contact"))
 
 
 @numba.njit(cache=True)
-def contact_step(inputs, outputs, p, slots, gap_min, dy0, ddy, roll0, droll, work, kalker, diag, wheel_out):
-    """All eight wheels from the interface input vector into the interface output vector."""
-    speed = inputs[0]
-    for w in range(8):
+def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, diag, wheel_out):
+    """All eight wheels from the interface input vector into the interface output vector.
+
+    inputs (N_INPUTS,): the contact role's inputs in interface order (speed m/s, wheelset
+    kinematics m, rad, m/s, rad/s, rail kinematics m, m/s), indexed by subsystems.interface's
+    CONTACT_* constants; outputs (N_OUTPUTS,): written in interface order (forces N, normal
+    forces N, uplift m, dy m, flange 0/1); p, slots, gap_min, grid: as for wheel_contact; kin
+    (N_WHEEL_IN,), work, kalker, wheel_out (N_WHEEL_OUT,): scratch; diag (N_WHEELS, N_SLOTS,
+    N_DIAG): written, each wheel's wheel_contact diagnostics (WHEELS order, left-equivalent).
+    A right wheel is computed mirrored: y, roll, yaw, their rates, rail_y and rail_vy change sign
+    on the way in, Fy and dy on the way out.
+    """
+    for w in range(N_WHEELS):
         j = w // 2
         mirror = -1.0 if w % 2 == 1 else 1.0       # wheel order: (1,L), (1,R), (2,L), ...
-        k = 1 + 8 * j
-        r = 33 + 4 * w
-        wheel_contact(speed, mirror * inputs[k], inputs[k + 1], mirror * inputs[k + 2], mirror * inputs[k + 3],
-                      mirror * inputs[k + 4], inputs[k + 5], mirror * inputs[k + 6], mirror * inputs[k + 7],
-                      mirror * inputs[r], inputs[r + 1], mirror * inputs[r + 2], inputs[r + 3],
-                      p, slots, gap_min, dy0, ddy, roll0, droll, work, kalker, diag[w], wheel_out)
-        outputs[3 * w] = wheel_out[O_FX]
-        outputs[3 * w + 1] = mirror * wheel_out[O_FY] + 0.0  # + 0.0: no -0.0
-        outputs[3 * w + 2] = wheel_out[O_FZ]
-        outputs[24 + 4 * w] = wheel_out[O_N]
-        outputs[24 + 4 * w + 1] = wheel_out[O_UPLIFT]
-        outputs[24 + 4 * w + 2] = mirror * wheel_out[O_DY] + 0.0
-        outputs[24 + 4 * w + 3] = wheel_out[O_FLANGE]
+        k = CONTACT_IN_WHEELSETS + CONTACT_WS_STRIDE * j
+        r = CONTACT_IN_RAILS + CONTACT_RAIL_STRIDE * w
+        kin[W_SPEED] = inputs[CONTACT_IN_SPEED]
+        kin[W_Y] = mirror * inputs[k + WS_Y]
+        kin[W_Z] = inputs[k + WS_Z]
+        kin[W_ROLL] = mirror * inputs[k + WS_ROLL]
+        kin[W_YAW] = mirror * inputs[k + WS_YAW]
+        kin[W_VY] = mirror * inputs[k + WS_VY]
+        kin[W_VZ] = inputs[k + WS_VZ]
+        kin[W_VROLL] = mirror * inputs[k + WS_VROLL]
+        kin[W_VYAW] = mirror * inputs[k + WS_VYAW]
+        kin[W_RAIL_Y] = mirror * inputs[r + RAIL_Y]
+        kin[W_RAIL_Z] = inputs[r + RAIL_Z]
+        kin[W_RAIL_VY] = mirror * inputs[r + RAIL_VY]
+        kin[W_RAIL_VZ] = inputs[r + RAIL_VZ]
+        wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag[w], wheel_out)
+        f = CONTACT_OUT_FORCES + CONTACT_FORCE_STRIDE * w
+        outputs[f + CONTACT_FX] = wheel_out[O_FX]
+        outputs[f + CONTACT_FY] = mirror * wheel_out[O_FY] + 0.0  # + 0.0: no -0.0
+        outputs[f + CONTACT_FZ] = wheel_out[O_FZ]
+        c = CONTACT_OUT_STATES + CONTACT_STATE_STRIDE * w
+        outputs[c + CONTACT_N] = wheel_out[O_N]
+        outputs[c + CONTACT_UPLIFT] = wheel_out[O_UPLIFT]
+        outputs[c + CONTACT_DY] = mirror * wheel_out[O_DY] + 0.0
+        outputs[c + CONTACT_FLANGE] = wheel_out[O_FLANGE]

@@ -8,7 +8,7 @@ import numpy as np
 
 from subsystems.contact import kernels
 from subsystems.contact.geometry import ContactTables, Grid, PlacedPair, cached_tables, place, search
-from subsystems.contact.parameters import ContactParameters, kernel_parameters
+from subsystems.contact.parameters import ZHAI_WORN_COEFFICIENT, ZHAI_WORN_EXPONENT, ContactParameters
 from subsystems.contact.profiles import rail_profile, wheel_profile
 
 
@@ -22,9 +22,32 @@ class ContactModel:
 
     @property
     def table_args(self) -> tuple:
+        """(slots, gap_min, grid): the tables as the kernels take them (see kernels.interpolate_tables)."""
         t = self.tables
-        return (t.slots, t.gap_min, float(t.dy[0]), float(t.dy[1] - t.dy[0]), float(t.roll[0]),
-                float(t.roll[1] - t.roll[0]))
+        grid = np.zeros(kernels.N_GRID)
+        grid[kernels.G_DY0] = float(t.dy[0])
+        grid[kernels.G_DDY] = float(t.dy[1] - t.dy[0])
+        grid[kernels.G_ROLL0] = float(t.roll[0])
+        grid[kernels.G_DROLL] = float(t.roll[1] - t.roll[0])
+        return t.slots, t.gap_min, grid
+
+
+def kernel_parameters(params: ContactParameters, spin_radius: float) -> np.ndarray:
+    """The kernel's parameter vector; ``spin_radius`` (m) is the rolling radius of the centred
+    wheelset's contact, which sets the wheel spin V / spin_radius (no pitch degree of freedom)."""
+    p = np.zeros(kernels.N_PARAMS)
+    p[kernels.P_RSPIN] = spin_radius
+    p[kernels.P_R0] = params.rolling_radius
+    p[kernels.P_B] = params.half_rolling_spacing
+    p[kernels.P_E] = params.young_modulus
+    p[kernels.P_NU] = params.poisson_ratio
+    p[kernels.P_G] = params.shear_modulus
+    p[kernels.P_MU] = params.friction
+    p[kernels.P_NORMAL] = params.normal_model
+    p[kernels.P_VFLOOR] = params.creep_speed_floor
+    p[kernels.P_ZHAI_C] = ZHAI_WORN_COEFFICIENT
+    p[kernels.P_ZHAI_EXP] = ZHAI_WORN_EXPONENT
+    return p
 
 
 def build_contact_model(params: ContactParameters, wheel: str, rail: str, grid: Grid = Grid(),
@@ -41,19 +64,41 @@ def reference_rolling_radius(pair: PlacedPair, params: ContactParameters) -> flo
     return params.rolling_radius + float(ref["dr0"][0]) * 1e-3
 
 
+def wheel_inputs(speed=0.0, y=0.0, z=0.0, roll=0.0, yaw=0.0, vy=0.0, vz=0.0, vroll=0.0, vyaw=0.0,
+                 rail_y=0.0, rail_z=0.0, rail_vy=0.0, rail_vz=0.0) -> np.ndarray:
+    """The kinematics vector of one left wheel for kernels.wheel_contact (SI; see kernels.W_*)."""
+    kin = np.zeros(kernels.N_WHEEL_IN)
+    kin[kernels.W_SPEED] = speed
+    kin[kernels.W_Y] = y
+    kin[kernels.W_Z] = z
+    kin[kernels.W_ROLL] = roll
+    kin[kernels.W_YAW] = yaw
+    kin[kernels.W_VY] = vy
+    kin[kernels.W_VZ] = vz
+    kin[kernels.W_VROLL] = vroll
+    kin[kernels.W_VYAW] = vyaw
+    kin[kernels.W_RAIL_Y] = rail_y
+    kin[kernels.W_RAIL_Z] = rail_z
+    kin[kernels.W_RAIL_VY] = rail_vy
+    kin[kernels.W_RAIL_VZ] = rail_vz
+    return kin
+
+
 class Evaluator:
     """Direct kernel calls with preallocated scratch (tests, benchmarks, the FMU slave)."""
 
     def __init__(self, model: ContactModel):
         self.model = model
+        self.kin = np.zeros(kernels.N_WHEEL_IN)
         self.work = np.zeros((kernels.N_SLOTS, kernels.N_FIELDS))
         self.kalker = np.zeros(4)
-        self.diag = np.zeros((8, kernels.N_SLOTS, kernels.N_DIAG))
+        self.diag = np.zeros((kernels.N_WHEELS, kernels.N_SLOTS, kernels.N_DIAG))
         self.wheel_out = np.zeros(kernels.N_WHEEL_OUT)
         self._args = (model.kernel_params, *model.table_args)
 
     def step(self, inputs: np.ndarray, outputs: np.ndarray) -> np.ndarray:
-        kernels.contact_step(inputs, outputs, *self._args, self.work, self.kalker, self.diag, self.wheel_out)
+        kernels.contact_step(inputs, outputs, *self._args, self.kin, self.work, self.kalker, self.diag,
+                             self.wheel_out)
         return outputs
 
     def wheel(self, speed=0.0, y=0.0, z=0.0, roll=0.0, yaw=0.0, vy=0.0, vz=0.0, vroll=0.0, vyaw=0.0,
@@ -61,6 +106,6 @@ class Evaluator:
         """One left wheel: (outputs Fx, Fy, Fz, N, uplift, dy, flange; per-slot diagnostics)."""
         out = np.zeros(kernels.N_WHEEL_OUT)
         diag = np.zeros((kernels.N_SLOTS, kernels.N_DIAG))
-        kernels.wheel_contact(speed, y, z, roll, yaw, vy, vz, vroll, vyaw, rail_y, rail_z, rail_vy, rail_vz,
-                              *self._args, self.work, self.kalker, diag, out)
+        kin = wheel_inputs(speed, y, z, roll, yaw, vy, vz, vroll, vyaw, rail_y, rail_z, rail_vy, rail_vz)
+        kernels.wheel_contact(kin, *self._args, self.work, self.kalker, diag, out)
         return out, diag

@@ -10,11 +10,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from subsystems.common.params import ParameterError, load_toml, quantity
-from subsystems.contact import kernels
-from subsystems.contact.geometry import TrackGeometry
 
 DEFAULT_FILE = Path(__file__).with_name("contact_jin2016.toml")
 
@@ -27,6 +23,16 @@ ZHAI_WORN_EXPONENT = -0.115
 #: built-in profile codes of the FMU parameters wheel_profile / rail_profile (0: the [profiles] entry)
 WHEEL_CODES = {1: "LMA", 2: "S1002"}
 RAIL_CODES = {1: "CHN60", 2: "60N", 3: "UIC60"}
+
+
+@dataclass(frozen=True)
+class TrackGeometry:
+    """Where the wheels and rails sit (SI). Defaults: the paper's track (seed, section 2.4)."""
+
+    half_rolling_spacing: float = 0.7465  # b: half distance of the rolling circles (1493 mm)
+    half_gauge: float = 0.7175            # 1435 / 2
+    gauge_depth: float = 0.016            # gauge measured 16 mm below the rail top (China)
+    cant: float = 0.025                   # 1/40 (as a slope)
 
 
 @dataclass(frozen=True)
@@ -86,24 +92,6 @@ def load_profile_choice(path: Path | str = DEFAULT_FILE) -> ProfileChoice:
     # a relative file path is relative to the parameter file
     resolve = lambda name, known: name if name in known else str((base / name) if not Path(name).is_absolute() else name)
     return ProfileChoice(resolve(table["wheel"], WHEEL_CODES.values()), resolve(table["rail"], RAIL_CODES.values()))
-
-
-def kernel_parameters(params: ContactParameters, spin_radius: float) -> np.ndarray:
-    """The kernel's parameter vector; ``spin_radius`` (m) is the rolling radius of the centred
-    wheelset's contact, which sets the wheel spin V / spin_radius (no pitch degree of freedom)."""
-    p = np.zeros(kernels.N_PARAMS)
-    p[kernels.P_RSPIN] = spin_radius
-    p[kernels.P_R0] = params.rolling_radius
-    p[kernels.P_B] = params.half_rolling_spacing
-    p[kernels.P_E] = params.young_modulus
-    p[kernels.P_NU] = params.poisson_ratio
-    p[kernels.P_G] = params.shear_modulus
-    p[kernels.P_MU] = params.friction
-    p[kernels.P_NORMAL] = params.normal_model
-    p[kernels.P_VFLOOR] = params.creep_speed_floor
-    p[kernels.P_ZHAI_C] = ZHAI_WORN_COEFFICIENT
-    p[kernels.P_ZHAI_EXP] = ZHAI_WORN_EXPONENT
-    return p
 
 
 def code_of(name: str, codes: dict[int, str]) -> int:

@@ -41,7 +41,13 @@ N_OUTPUTS = N_INTERFACE_OUTPUTS + N_MONITOR_OUTPUTS
 @numba.njit(cache=True)
 def deck_forms(table, x, element_length, bridge_length, rows):
     """Fill rows (3, nm) with the lateral, vertical and torsion interpolation of the deck at x as
-    linear forms of the modal coordinates; zero (rigid ground) off the bridge. Returns on-bridge."""
+    linear forms of the modal coordinates; zero (rigid ground) off the bridge. Returns on-bridge.
+
+    table (n_girder_elements, 10, nm): modal values of each girder element's end DOFs
+    (fem.element_table; m or rad per kg^1/2 m of modal coordinate); x: position along the line (m);
+    element_length, bridge_length (m; bridge_length 0 for plain track); rows (3, nm): written
+    (deck y, z in m and torsion in rad, per kg^1/2 m of modal coordinate).
+    """
     n_elem = table.shape[0]
     nm = rows.shape[1]
     if n_elem == 0 or x < 0.0 or x > bridge_length:
@@ -73,8 +79,15 @@ def accelerations(x, v, inputs, omega2, damping, gamma_y, gamma_z, table, elemen
                   rail, hr, br, rows, deck, a):
     """A = M^-1 (F - C V - K X) of the whole unit at the state (x, v) and the given inputs.
 
-    rail = [Mv, Cv, Kv, Mh, Ch, Kh]; rows (4, 3, nm) and deck (4, 6) are scratch that keep, per
-    wheelset, the interpolation forms and [Y_b, Z_b, theta_b, Y_b', Z_b', theta_b'] beneath it.
+    x, v (nm + 16,): state (module doc: modal coordinates in kg^1/2 m, then rail modes in m) and rate;
+    inputs (N_INPUTS,): interface order (module doc: m/s2, m, N); omega2 (nm,): modal stiffness
+    (1/s2); damping (nm,): 2 zeta omega (1/s); gamma_y, gamma_z (nm,): participation in the ground
+    acceleration (kg^1/2); table, element_length, bridge_length: as for deck_forms; rail (6,):
+    [Mv, Cv, Kv, Mh, Ch, Kh] of the moving rail modes (kg, N.s/m, N/m); hr: height of the rail foot
+    above the girder centroid (m); br: lateral distance of each rail from it (m); rows (4, 3, nm)
+    and deck (4, 6): scratch that keep, per wheelset, the interpolation forms and
+    [Y_b, Z_b, theta_b, Y_b', Z_b', theta_b'] beneath it (m, rad, m/s, rad/s); a (nm + 16,):
+    written (kg^1/2 m/s2, then m/s2).
     """
     nm = omega2.shape[0]
     ay = inputs[0]
@@ -133,7 +146,12 @@ def accelerations(x, v, inputs, omega2, damping, gamma_y, gamma_z, table, elemen
 @numba.njit(cache=True)
 def track_bridge_step(x, v, a, a_prev, inputs, h, first_step, omega2, damping, gamma_y, gamma_z, table,
                       element_length, bridge_length, rail, hr, br, rows, deck):
-    """One Zhai step: A_n from (X_n, V_n, inputs at t_n), then X_{n+1}, V_{n+1}. ``a`` keeps A_n."""
+    """One Zhai step: A_n from (X_n, V_n, inputs at t_n), then X_{n+1}, V_{n+1}. ``a`` keeps A_n.
+
+    x, v (nm + 16,): state, advanced in place; a, a_prev (nm + 16,): A_n (written) and A_{n-1}
+    (Zhai's memory); inputs (N_INPUTS,): at t_n; h: step (s); first_step: True on the first step;
+    the rest as for accelerations.
+    """
     accelerations(x, v, inputs, omega2, damping, gamma_y, gamma_z, table, element_length, bridge_length,
                   rail, hr, br, rows, deck, a)
     zhai_advance(x, v, a, a_prev, h, first_step)
@@ -144,7 +162,13 @@ def pack_outputs(x, v, a, inputs, rows, monitor_rows, out):
     """Outputs after a step: rail kinematics (at t_{n+1}), deck beneath each wheelset and at the
     monitor point. The deck forms are those of the step (positions x_j(t_n): the wheelset has
     moved v h, 2 mm at 20 m/s, since) and the accelerations are A_n (the latest computed), plus
-    the ground acceleration for the absolute values."""
+    the ground acceleration for the absolute values.
+
+    x, v, a (nm + 16,): state and accelerations; inputs (N_INPUTS,): the step's inputs (for the
+    ground accelerations, m/s2); rows (4, 3, nm): the step's deck forms (accelerations' scratch);
+    monitor_rows (3, nm): deck forms at the monitor point; out (N_OUTPUTS,): written, interface
+    order then the monitor point (m, m/s, rad, m/s2; module constants N_*_OUTPUTS).
+    """
     nm = rows.shape[2]
     ay = inputs[0]
     az = inputs[1]

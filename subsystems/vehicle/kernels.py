@@ -16,13 +16,25 @@ import numpy as np
 
 from subsystems.common.zhai import zhai_advance
 
+#: degrees of freedom of the car (layout: model.LAYOUT)
 N_DOF = 31
-N_FORCE = 24
 
 
 @numba.njit(cache=True)
 def accelerations(x, v, f_wr, ag_y, ag_z, stiffness, damping, force_map, constant_force,
                   inv_mass, lateral_inertia, vertical_inertia, stopper_rows, k_stopper, gap, out):
+    """Accelerations q'' of the equation of motion (module doc) at the state (x, v), into out.
+
+    x (N_DOF,): generalised displacements (m, rad); v (N_DOF,): velocities (m/s, rad/s);
+    f_wr (24,): wheel-rail forces on the wheels, interface order ws{j}.{s}.(Fx Fy Fz) (N);
+    ag_y, ag_z: ground accelerations (m/s2); stiffness, damping (N_DOF, N_DOF): K and C (SI:
+    generalised force per unit displacement, per unit velocity); force_map (N_DOF, 24): G, wheel-rail
+    forces to generalised forces (1, m); constant_force (N_DOF,): F_const (N, N.m); inv_mass
+    (N_DOF,): 1 / diag(M) (1/kg, 1/(kg.m2)); lateral_inertia, vertical_inertia (N_DOF,): M R_y,
+    M R_z (kg); stopper_rows (2, N_DOF): relative car-truck lateral displacement at each stopper as
+    linear forms of x (1, m); k_stopper: stopper stiffness (N/m); gap: stopper clearance (m);
+    out (N_DOF,): written (m/s2, rad/s2).
+    """
     n = x.shape[0]
     for i in range(n):
         f = constant_force[i] - lateral_inertia[i] * ag_y - vertical_inertia[i] * ag_z
@@ -51,7 +63,13 @@ def accelerations(x, v, f_wr, ag_y, ag_z, stiffness, damping, force_map, constan
 @numba.njit(cache=True)
 def vehicle_step(x, v, a, a_prev, f_wr, ag_y, ag_z, h, first_step, stiffness, damping, force_map,
                  constant_force, inv_mass, lateral_inertia, vertical_inertia, stopper_rows, k_stopper, gap):
-    """One Zhai step of the car: A_n from (X_n, V_n, F_n), then X_{n+1}, V_{n+1} in place."""
+    """One Zhai step of the car: A_n from (X_n, V_n, F_n), then X_{n+1}, V_{n+1} in place.
+
+    x, v (N_DOF,): state at t_n, advanced in place (m, rad; m/s, rad/s); a (N_DOF,): written with A_n
+    (m/s2, rad/s2); a_prev (N_DOF,): A_{n-1}, Zhai's memory (updated by zhai_advance); f_wr (24,),
+    ag_y, ag_z: the inputs at t_n (N; m/s2); h: step (s); first_step: True on the first step (no
+    A_{n-1} yet); the rest: the model's arrays as for accelerations.
+    """
     accelerations(x, v, f_wr, ag_y, ag_z, stiffness, damping, force_map, constant_force, inv_mass,
                   lateral_inertia, vertical_inertia, stopper_rows, k_stopper, gap, a)
     zhai_advance(x, v, a, a_prev, h, first_step)
@@ -64,6 +82,14 @@ WHEELSET_BASE = 15
 
 @numba.njit(cache=True)
 def pack_outputs(x, v, a, ag_y, ag_z, position, speed, wheelset_offsets, out):
+    """The vehicle's interface outputs, in interface order, into out.
+
+    x, v, a (N_DOF,): state and accelerations (m, rad; m/s, rad/s; m/s2, rad/s2); ag_y, ag_z: ground
+    accelerations (m/s2), added to the car body's for its absolute accelerations; position: position
+    of wheelset 1 along the line (m); speed: forward speed (m/s); wheelset_offsets (4,): distance of
+    each wheelset behind wheelset 1 (m); out (45,): written: ws{j}.x (m), the wheelsets' kinematics
+    (m, rad, m/s, rad/s), speed, car body y, z, roll, pitch, yaw, ay_abs, az_abs.
+    """
     k = 0
     for j in range(4):
         out[k] = position - wheelset_offsets[j]

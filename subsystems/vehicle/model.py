@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from subsystems.interface import WHEELS
+from subsystems.vehicle.kernels import N_DOF, WHEELSET_BASE
 from subsystems.vehicle.parameters import VehicleParameters
 
-N_DOF = 31
 BODY_DOFS = ("y", "z", "roll", "pitch", "yaw")
 WHEELSET_DOFS = ("y", "z", "roll", "yaw")
 CAR = "car"
@@ -50,6 +50,7 @@ def dof_layout() -> dict[str, dict[str, int]]:
 
 
 LAYOUT = dof_layout()
+assert LAYOUT[WHEELSET_NAMES[0]]["y"] == WHEELSET_BASE  # where the kernels' pack_outputs reads the wheelsets
 
 
 def dof_names() -> list[str]:
