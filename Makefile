@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.quakerail-installed
 
-.PHONY: env fmus test run bench validate clean
+.PHONY: env fmus test check run bench validate clean
 
 env: $(STAMP)
 
@@ -20,6 +20,10 @@ fmus: $(STAMP)
 ## test: run the whole test suite (builds the FMUs first)
 test: fmus
 	$(BIN)/python -m pytest
+
+## check: run the fast tests only, the suite without those marked slow (under a minute; builds the FMUs first)
+check: fmus
+	$(BIN)/python -m pytest -m "not slow"
 
 ## run: build the FMUs and run the default scenario into a new runs/<date-time>/ folder
 run: fmus

@@ -15,6 +15,8 @@ from fmpy import read_model_description
 
 from orchestrator.validation import bridge
 
+pytestmark = pytest.mark.slow  # 12 s free vibrations of the bridge FMU, 120 000 steps each
+
 PAPER_VERTICAL_HZ = 5.205  # Jin et al. 2016, section 2.3, Fig. 8
 PAPER_LATERAL_HZ = 3.465   # Jin et al. 2016, section 2.3, Fig. 7
 

@@ -42,6 +42,7 @@ CHILD = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("unit", ["vehicle", "track_bridge", "contact"])
 def test_two_hundred_instantiate_step_free_cycles(unit, built_fmus, tmp_path):
     env = dict(os.environ, TMPDIR=str(tmp_path))  # a temp folder of its own: what is left there is its own

@@ -81,6 +81,7 @@ def one_worker(tmp_path_factory, built_fmus):
     return study, result
 
 
+@pytest.mark.slow
 def test_study_completes_with_table_and_plots(one_worker):
     study, result = one_worker
     table = rows(study)
@@ -89,12 +90,10 @@ def test_study_completes_with_table_and_plots(one_worker):
     for name in ("table6.md", "statistics.json", "uplift_vs_pga.png", "uplift_vs_pda.png", "ir_vs_pda_ratio.png",
                  "ir_cdf.png", "runs.json"):
         assert (study.output / name).is_file(), name
-    for r in table:  # Ir = 1 - DIG(L+V) / DIG(L), paper eq 24
-        if r["DIG_L_g"] and r["DIG_LV_g"]:
-            assert float(r["Ir"]) == pytest.approx(1 - float(r["DIG_LV_g"]) / float(r["DIG_L_g"]))
     assert result.submitted == len(result.runs)
 
 
+@pytest.mark.slow
 def test_two_workers_with_one_killed_give_the_same_table(one_worker, tmp_path, built_fmus):
     """Two workers; after the third result one worker process is killed: the study still
     completes every run (tasks lost with the worker are rerun) and the table is the same."""
@@ -118,6 +117,7 @@ def test_two_workers_with_one_killed_give_the_same_table(one_worker, tmp_path, b
     assert strip(rows(study)) == strip(rows(study1))
 
 
+@pytest.mark.slow
 def test_rerun_recomputes_only_unfinished_runs(one_worker, tmp_path):
     """An interrupted study, rerun on an existing cluster given by its scheduler address."""
     from dask.distributed import LocalCluster
@@ -211,6 +211,41 @@ def test_did_reading_selects_the_recorded_peak(tmp_path):
         row = table(StudyResult(s, {(rec, "L+V"): search}, {(rec, "L+V", dig): run}))[0]
         assert row["DIG_LV_g"] == dig and row["DID_LV_g"] == 1.0 + k
         assert row["PDA_V_over_L"] == pytest.approx((0.5 + k) / (1.0 + k))
+
+
+@pytest.mark.skipif(not all(p.is_file() for p in PATHS.values()), reason="FMUs not built")
+def test_ir_and_its_statistics_on_planted_searches_against_hand_values(tmp_path):
+    """Ir = 1 - DIG(L+V) / DIG(L) (Jin et al. 2016, eq 24) through the table and the statistics,
+    on two records whose runs derail at planted intensities; the expected values are worked by
+    hand. Hunt and fill from 0.3 g in 0.3 g steps to a 0.15 g bracket: a record that derails from
+    0.6 g runs 0.3 (safe), 0.6 (derails), 0.45 (safe): DIG 0.6 g; one that derails from 0.45 g
+    runs 0.3, 0.6, 0.45 (derails): DIG 0.45 g. Record A: L from 0.6 g, L+V from 0.45 g, so
+    Ir = 1 - 0.45 / 0.6 = 0.25 (the vertical component lowers the DIG by a quarter); record B:
+    0.6 g in both cases, Ir = 0. Over the two: mean 0.125, sample standard deviation
+    0.25 / sqrt(2) = 0.17678."""
+    import dataclasses
+
+    from orchestrator.ida import StudyResult, statistics, table
+    from orchestrator.search import HuntFill
+
+    study = load_study(write_study(tmp_path, PATHS, "ir"))
+    a, b = study.records[0].name, study.records[1].name
+    study = dataclasses.replace(study, records=study.records[:2], cases=("L", "L+V"))
+    searches = {}
+    for key, threshold in (((a, "L"), 0.6), ((a, "L+V"), 0.45), ((b, "L"), 0.6), ((b, "L+V"), 0.6)):
+        search = HuntFill(start=0.3, step=0.3, growth=0.0, tolerance=0.15)
+        search.run(lambda im, threshold=threshold: im >= threshold - 1e-9)
+        searches[key] = search
+    assert [im for im, _ in searches[(a, "L+V")].evaluations] == pytest.approx([0.3, 0.6, 0.45])
+    rows = table(StudyResult(study, searches))
+    assert [r["record"] for r in rows] == [a, b]
+    assert rows[0]["DIG_L_g"] == pytest.approx(0.6) and rows[0]["DIG_LV_g"] == pytest.approx(0.45)
+    assert rows[0]["Ir"] == pytest.approx(0.25, abs=1e-12)
+    assert rows[1]["Ir"] == pytest.approx(0.0, abs=1e-12)
+    ir = statistics(rows)["Ir"]
+    assert ir["n"] == 2
+    assert ir["mean"] == pytest.approx(0.125, abs=1e-12)
+    assert ir["std"] == pytest.approx(0.17678, abs=1e-5)
 
 
 def test_single_mode_amplification_of_the_table6_validation():

@@ -137,6 +137,7 @@ def cli_cluster(monkeypatch):
 
 
 # -- item 4: fingerprints -------------------------------------------------------------------
+@pytest.mark.slow
 @needs_fmus
 def test_changed_inputs_recompute_the_runs_and_say_why(copy, computed, client):
     _, rows, keys = computed
@@ -161,6 +162,7 @@ def test_changed_inputs_recompute_the_runs_and_say_why(copy, computed, client):
     assert result.recomputed == {"stop time changed": result.submitted} and result.submitted >= 1
 
 
+@pytest.mark.slow
 @needs_fmus
 def test_cli_reports_how_many_runs_were_recomputed_and_why(copy, computed, cli_cluster, capsys):
     copy.scenario.write_text(copy.scenario.read_text() + "# changed\n")
@@ -220,6 +222,7 @@ def test_source_hash_follows_py_and_toml_files_only(tmp_path):
 
 
 # -- item 6: corrupt summaries ----------------------------------------------------------------
+@pytest.mark.slow
 @needs_fmus
 def test_corrupt_summaries_are_reported_and_recomputed(copy, computed, cli_cluster, capsys):
     _, rows, keys = computed
@@ -282,6 +285,7 @@ def test_plain_labels_are_accepted_and_case_twins_refused(tmp_path):
 
 
 # -- item 8: the study lock -----------------------------------------------------------------
+@pytest.mark.slow
 @needs_fmus
 def test_a_study_held_by_a_live_process_is_refused_and_a_dead_ones_lock_taken_over(copy, cli_cluster, capsys):
     holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from pathlib import Path; "
@@ -384,7 +388,8 @@ def free_port() -> int:
 
 
 @needs_fmus
-@pytest.mark.parametrize("kind", ["malformed", "no port", "scheme", "refused", "silent"])
+@pytest.mark.parametrize("kind", ["malformed", "no port", "scheme", "refused",
+                                  pytest.param("silent", marks=pytest.mark.slow)])  # waits for its timeout
 def test_bad_scheduler_is_a_named_error_within_ten_seconds(tmp_path, capsys, silent_server, kind):
     address, why = {"malformed": ("tcp://host:notaport", "not an address of the form tcp://host:port"),
                     "no port": ("localhost", "not an address of the form tcp://host:port"),
@@ -430,6 +435,7 @@ def test_outcome_of_each_status():
     assert derailed({"status": "diverged", "message": blow_up, "exceedances": {}}, "uplift") is True
 
 
+@pytest.mark.slow
 @needs_fmus
 def test_a_run_that_raises_stops_its_search_and_is_reported_as_failed(copy, computed, cli_cluster, capsys,
                                                                        monkeypatch):
@@ -466,6 +472,7 @@ def test_a_run_that_raises_stops_its_search_and_is_reported_as_failed(copy, comp
     assert not table(copy)[0].get("failed_LV")
 
 
+@pytest.mark.slow
 @needs_fmus
 def test_a_task_lost_on_the_cluster_is_a_failed_run(copy, client, monkeypatch):
     def crash(task):

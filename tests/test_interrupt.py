@@ -10,10 +10,12 @@ import sys
 import threading
 import time
 
+import pytest
+
 from tests.scenarios import plain_track
 
 
-
+@pytest.mark.slow
 def test_ctrl_c_writes_what_was_recorded_and_exits_130(tmp_path, built_fmus):
     scenario = tmp_path / "long.toml"
     scenario.write_text(plain_track(120.0, out=None))

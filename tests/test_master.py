@@ -48,40 +48,49 @@ plots = false
     return path
 
 
-def column(out_dir: Path, name: str) -> np.ndarray:
-    """One time history from timeseries.csv, read the way fmpy reads its own results."""
+def timeseries(out_dir: Path) -> np.ndarray:
+    """Every time history of timeseries.csv (a structured array: one field per column), read once,
+    the way fmpy reads its own results."""
     from fmpy.util import read_csv
 
-    return read_csv(str(out_dir / "timeseries.csv"))[name]
+    return read_csv(str(out_dir / "timeseries.csv"))
 
 
+@pytest.mark.slow
 def test_static_start_holds_every_wheel_load(tmp_path, built_fmus):
     """Ground design, no ground motion: every wheel load within 1 % of its static value for 2 s."""
     cfg = load_config(scenario(tmp_path, built_fmus, simulation="stop_time = 2.0\noutput_interval = 1e-4"))
     summary, out = run_config(cfg, progress=False)
     assert summary["status"] == "completed"
     p0 = summary["static_wheel_loads_N"]
+    series = timeseries(out)
     for j, s in WHEELS:
-        fz = column(out, f"ws{j}.{s}.Fz")
+        fz = series[f"ws{j}.{s}.Fz"]
         assert fz.size == 20001
         assert np.max(np.abs(fz / p0[f"ws{j}.{s}"] - 1.0)) < 0.01, f"ws{j}.{s}"
     assert p0["ws1.L"] == pytest.approx(53967.26, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_paper_bridge_deck_deflects_in_half_sines_at_millimetre_scale(tmp_path, built_fmus):
     """No earthquake, the paper's bridge: beneath wheelset 1 the deck sags once per span crossed,
-    peaking near midspan at the millimetre scale of the paper's Fig. 16 and near zero at piers."""
+    peaking near midspan at the millimetre scale of the paper's Fig. 16 and near zero at piers.
+
+    The spans checked are fixed in advance, not picked from the run: wheelset 1 starts at
+    x0 = 20.5 m and runs 30 m/s (the default running speed) for 4 s, to 140.5 m, so it crosses
+    spans 2, 3 and 4 (32-64, 64-96, 96-128 m) whole; the test fails if the run does not."""
     cfg = load_config(scenario(tmp_path, built_fmus, bridge="track_bridge", simulation="stop_time = 4.0",
                                vehicle_params="x0 = 20.5"))
     summary, out = run_config(cfg, progress=False)
     assert summary["status"] == "completed"
-    x = column(out, "ws1.x")
-    z = column(out, "ws1.deck_z")
+    series = timeseries(out)
+    x = series["ws1.x"]
+    z = series["ws1.deck_z"]
     span = 32.0
-    for k in (1, 2, 3):  # spans fully crossed by wheelset 1 in 4 s at 30 m/s from x = 20.5 m
+    assert x[0] == pytest.approx(20.5, abs=0.01) and x[-1] == pytest.approx(20.5 + 30.0 * 4.0, abs=0.1)
+    for k in (2, 3, 4):  # spans fully crossed by wheelset 1 in 4 s at 30 m/s from x = 20.5 m
         on = (x > (k - 1) * span + 1.0) & (x < k * span - 1.0)
-        if not on.any() or x[on].max() < k * span - 2.0:
-            continue
+        assert on.sum() > 100, f"span {k} not crossed"  # 30 m at 0.15 m per 5 ms output
         sag = z[on].min()
         where = (x[on][np.argmin(z[on])] - (k - 1) * span) / span
         print(f"span {k}: peak deflection {sag * 1e3:.2f} mm at {where:.2f} L")
@@ -91,26 +100,42 @@ def test_paper_bridge_deck_deflects_in_half_sines_at_millimetre_scale(tmp_path, 
         assert np.max(np.abs(z[near_pier])) < 0.35 * abs(sag)
 
 
+#: Length of the sine runs of test_table5_sine_cases_run_and_plot (s): the first 2 s of each case
+#: instead of the whole input plus 1 s (11, 7.25 and 4.33 s). See the test's docstring.
+SINE_STOP_S = 2.0
+
+
 @pytest.fixture(scope="module")
 def sine_runs(tmp_path_factory, built_fmus):
     runs = {}
     for case in (1, 2, 3):
         tmp = tmp_path_factory.mktemp(f"sine{case}")
-        cfg = load_config(scenario(tmp, built_fmus, simulation='stop_time = "auto"',
+        cfg = load_config(scenario(tmp, built_fmus, simulation=f"stop_time = {SINE_STOP_S}",
                                    ground=f'source = "sine"\ncomponents = "L"\n[ground_motion.sine]\ncase = {case}'))
         summary, out = run_config(cfg, progress=False, plots=True)
         runs[case] = (summary, out)
     return runs
 
 
+@pytest.mark.slow
 def test_table5_sine_cases_run_and_plot(sine_runs):
+    """The three Table 5 sine inputs run through the master and plot; what is asserted is the
+    run's status, the plot, Fz >= 0, that case 3 lifts a wheel by more than 1 mm, and the PDA up to
+    the derailment. The peak values of the cases are judged in test_sine_cases.py on whole runs.
+
+    The first SINE_STOP_S = 2 s cover all of it (measured on the ground design, issue 11): case 3
+    lifts a wheel by more than 1 mm at 0.19 s, and the uplift criterion decides "derailed" at
+    0.29 s (case 3), 1.05 s (case 2) and 1.57 s (case 1), so every run that derails still goes on
+    past its derailment and its PDA before the derailment is compared with the whole run's."""
     for case, (summary, out) in sine_runs.items():
         assert summary["status"] == "completed", summary["message"]
+        assert summary["run"]["end_time_s"] == pytest.approx(SINE_STOP_S)
         assert (out / "wheel_rail_forces.png").stat().st_size > 10_000
-        fz = column(out, "ws1.L.Fz")
+        series = timeseries(out)
+        fz = series["ws1.L.Fz"]
         assert fz.min() >= 0.0  # the rail only pushes: a lifted wheel carries nothing
         print(f"case {case}: max uplift {summary['max_uplift_m'] * 1e3:.1f} mm, "
-              f"max wheel load {max(column(out, f'ws{j}.{s}.Fz').max() for j, s in WHEELS) / 1e3:.0f} kN")
+              f"max wheel load {max(series[f'ws{j}.{s}.Fz'].max() for j, s in WHEELS) / 1e3:.0f} kN")
     summary3, _ = sine_runs[3]
     assert summary3["max_uplift_m"] > 1e-3  # case 3 (100 mm, 1.5 Hz) lifts a wheel
     for summary, _ in sine_runs.values():  # deck shaking up to the derailment, not after it
@@ -153,6 +178,7 @@ def test_fmu_run_equals_in_process_slave_classes(tmp_path, built_fmus):
     assert np.max(np.abs(results[0])) > 0
 
 
+@pytest.mark.slow
 def test_halving_the_step_changes_peak_uplift_by_less_than_2_percent(tmp_path, built_fmus):
     """A moderate record: Table 5 case 3 scaled to 0.6 g lifts wheels by millimetres to centimetres."""
     ground = 'source = "sine"\ncomponents = "L"\npga_lateral_g = 0.6\n[ground_motion.sine]\ncase = 3'
@@ -182,6 +208,7 @@ def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([str(exe), *args], capture_output=True, text=True, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_bad_input_gives_clear_errors_and_leaves_nothing(tmp_path, built_fmus):
     good = scenario(tmp_path, built_fmus, simulation="stop_time = 0.05")
     cases = {
@@ -227,6 +254,7 @@ def test_interface_check_lists_every_problem(built_fmus):
     assert any("wrong causality" in p and "ws1.x (input, expected output)" in p for p in problems)
 
 
+@pytest.mark.slow
 def test_inspect_shows_the_fmu_and_checks_its_interface(tmp_path, built_fmus):
     ok = _cli("inspect", str(built_fmus["track_bridge_24m"]), cwd=tmp_path)
     assert ok.returncode == 0

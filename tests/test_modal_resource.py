@@ -8,6 +8,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from subsystems.track_bridge import model as M
 from subsystems.track_bridge.parameters import load_design
@@ -23,6 +24,7 @@ def stored(tmp_path, built_fmus) -> Path:
     return target
 
 
+@pytest.mark.slow
 def test_shipped_modal_analysis_equals_a_fresh_one(tmp_path, built_fmus):
     shipped = M.load_modal(stored(tmp_path, built_fmus), M.modal_fingerprint(PAPER.bridge, None))
     assert shipped is not None, "the FMU's modal file does not match the current parameters and code"

@@ -22,6 +22,8 @@ import pytest
 from orchestrator.validation.sine import PEAK_BOUND_KN, describe, run_case
 from subsystems.vehicle.parameters import PRINTED_FILE, overrides_of
 
+pytestmark = pytest.mark.slow  # whole Table 5 runs (4-11 s each) through the FMUs
+
 
 @pytest.fixture(scope="module")
 def default_runs(built_fmus):

@@ -242,6 +242,7 @@ def test_uniform_vertical_ground_acceleration_held(paper):
 
 
 # -- modal truncation ------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_more_modes_change_the_checks_by_less_than_one_percent(paper_undamped, paper_more_modes):
     """Modal reduction (issue 3): the design keeps modes below 60 Hz; doubling the cut-off to 120 Hz
     changes the static, moving-load and ground-acceleration results by < 1 %."""
