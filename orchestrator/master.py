@@ -134,15 +134,38 @@ class Master:
         self.creep_stability = self._check_creep_stability()
 
     def _check_creep_stability(self) -> float | None:
-        """h c / M of the stiffest lateral creep damper on the lightest body it acts on (the rail's
-        lateral moving mode), c measured by perturbing the wheelsets' lateral velocity through the
-        contact unit's direct feedthrough. Raises ConfigError above CREEP_STABILITY_LIMIT."""
+        """h c / M of the stiffest lateral creep damping on the lightest body it acts on (the rail's
+        lateral moving mode). c is what one step of the scheme in use feeds back per unit of
+        lateral slip velocity: for a contact unit with a tangential state (it publishes
+        ws{j}.{s}.kt and .creep_rate: stiffness k_t, relaxation rate r = V / l), the exact
+        relaxation over a step gives c = k_t (1 - e^(-r h)) / r (k_t h at rest, f22 / V in fast
+        rolling); for an algebraic contact, c is measured by perturbing the wheelsets' lateral
+        velocity through its direct feedthrough. Raises ConfigError above CREEP_STABILITY_LIMIT,
+        naming the step that would do."""
         sys_ = self.system
-        tb = sys_.units["track_bridge"]
+        tb, con = sys_.units["track_bridge"], sys_.units["contact"]
         if "design.M_rail_lateral" not in tb.variables:
             return None
         mass = tb.get_dict(["design.M_rail_lateral"])["design.M_rail_lateral"]
         v = sys_.values
+        kt_names = [f"ws{j}.{s}.kt" for j, s in WHEELS]
+        if all(n in con.variables for n in kt_names) and np.any(v[sys_.idx(kt_names)] > 0.0):
+            kt = v[sys_.idx(kt_names)]
+            rate = v[sys_.idx([f"ws{j}.{s}.creep_rate" for j, s in WHEELS])]
+
+            def damping(h: float) -> float:
+                x = rate * h
+                return float(np.max(np.where(x > 1e-8, kt * -np.expm1(-x) / np.where(rate > 0, rate, 1.0), kt * h)))
+
+            c = damping(self.h)
+            ratio = self.h * c / mass
+            if ratio > CREEP_STABILITY_LIMIT:
+                lo, hi = 0.0, self.h   # h c(h) grows with h: bisect for the largest step within the bound
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    lo, hi = (mid, hi) if mid * damping(mid) / mass <= CREEP_STABILITY_LIMIT else (lo, mid)
+                self._creep_refusal(ratio, c, mass, lo)
+            return ratio
         vy_idx = sys_.idx([f"ws{j}.vy" for j in WHEELSETS])
         fy_idx = sys_.idx([f"ws{j}.{s}.Fy" for j, s in WHEELS])
         base = v[fy_idx].copy()
@@ -150,20 +173,23 @@ class Master:
         v[vy_idx] += dv
         sys_.push("contact")
         sys_.pull("contact")
-        c = np.abs(v[fy_idx] - base) / dv
+        c = float(np.max(np.abs(v[fy_idx] - base) / dv))
         v[vy_idx] -= dv
         sys_.push("contact")
         sys_.pull("contact")
-        ratio = float(self.h * c.max() / mass)
+        ratio = float(self.h * c / mass)
         if ratio > CREEP_STABILITY_LIMIT:
-            speed = v[sys_.index["speed"]]
-            raise ConfigError(
-                f"{self.config.path}: step {self.h:g} s is too large for the lateral creep damping "
-                f"({c.max():.3g} N.s/m at {speed:g} m/s) on the {mass:.1f} kg lateral rail mode: h c / M = {ratio:.2f} "
-                f"> {CREEP_STABILITY_LIMIT} (Zhai's explicit method rings there). Use [simulation].step <= "
-                f"{floor_significant(CREEP_STABILITY_LIMIT * mass / c.max())} s, or a higher running_speed "
-                "(c falls as 1/V).")
+            self._creep_refusal(ratio, c, mass, CREEP_STABILITY_LIMIT * mass / c)
         return ratio
+
+    def _creep_refusal(self, ratio: float, c: float, mass: float, step: float) -> None:
+        speed = self.system.values[self.system.index["speed"]]
+        raise ConfigError(
+            f"{self.config.path}: step {self.h:g} s is too large for the lateral creep damping "
+            f"({c:.3g} N.s/m at {speed:g} m/s) on the {mass:.1f} kg lateral rail mode: h c / M = {ratio:.2f} "
+            f"> {CREEP_STABILITY_LIMIT} (Zhai's explicit method rings there). Use [simulation].step <= "
+            f"{floor_significant(step)} s, or a higher running_speed (c falls as 1/V), or the contact's "
+            "transient creep model (tangential_model = 1).")
 
     # -- the run ------------------------------------------------------------------------------
     def _duration(self) -> float:

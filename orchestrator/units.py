@@ -1,7 +1,7 @@
 """SI unit strings used in the FMUs' modelDescription, and their FMI 2.0 BaseUnit exponents.
 
 Unit names are products of factors joined by '.', with at most one '/', and an optional integer
-exponent after a factor ("m/s2", "N.s/m", "kg.m2", "N.m/rad"). "1" is dimensionless.
+exponent after a factor ("m/s2", "N.s/m", "kg.m2", "N.m/rad"). "1" is dimensionless, "1/s" a rate.
 """
 from __future__ import annotations
 
@@ -29,6 +29,8 @@ def base_exponents(unit: str) -> dict[str, int]:
         raise ValueError(f"unit {unit!r}: at most one '/'")
     total: dict[str, int] = {}
     for sign, part in zip((1, -1), parts):
+        if part == "1" and sign == 1 and len(parts) == 2:  # "1/s": a rate
+            continue
         for token in part.split("."):
             match = _TOKEN.match(token)
             if not match or match.group(1) not in _FACTORS:

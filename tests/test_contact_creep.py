@@ -57,7 +57,8 @@ def test_wheel_creep_force_is_kalker_linear_for_small_creepage(model):
     p[K.P_MU] = 3.0
     out, diag = np.zeros(K.N_WHEEL_OUT), np.zeros((2, K.N_DIAG))
     K.wheel_contact(wheel_inputs(speed=20.0, z=-7.0e-5, vy=0.001, vyaw=0.002),
-                    p, *model.table_args, np.zeros((2, K.N_FIELDS)), np.zeros(4), diag, out)
+                    p, *model.table_args, np.zeros((2, K.N_FIELDS)), np.zeros(4), diag, out,
+                    np.zeros((K.N_SLOTS, K.N_STATE)), 0.0, False)
     d = diag[0]
     a, b = d[K.D_A], d[K.D_B]
     c = np.zeros(4)

@@ -14,7 +14,7 @@ from subsystems.contact import kernels as K
 from subsystems.contact.model import Evaluator, build_contact_model
 from subsystems.contact.parameters import load_contact_parameters
 from subsystems.contact.profiles import ProfileError
-from subsystems.interface import role_variables
+from subsystems.interface import WHEELS, role_variables
 
 INPUTS = [v.name for v in role_variables("contact") if v.causality == "input"]
 OUTPUTS = [v.name for v in role_variables("contact") if v.causality == "output"]
@@ -37,7 +37,8 @@ def test_fmpy_validate_reports_no_problems(contact_fmu):
 def test_model_description_direct_feedthrough(contact_fmu):
     md = read_model_description(str(contact_fmu))
     outputs = [u.variable.name for u in md.outputs]
-    assert outputs == OUTPUTS
+    # the interface's outputs first, then the transient creep model's stiffness and rate per wheel
+    assert outputs == OUTPUTS + [f"ws{j}.{s}.{n}" for j, s in WHEELS for n in ("kt", "creep_rate")]
     # no dependencies attribute: FMI 2.0 says the output depends on every input (direct feedthrough)
     assert all(u.dependencies is None for u in md.outputs)
     names = {v.name: v for v in md.modelVariables}

@@ -92,7 +92,8 @@ def test_zhai_option(model):
     out = np.zeros(K.N_WHEEL_OUT)
     diag = np.zeros((2, K.N_DIAG))
     work = np.zeros((2, K.N_FIELDS))
-    K.wheel_contact(wheel_inputs(speed=20.0, z=-6.0e-5), p, *model.table_args, work, np.zeros(4), diag, out)
+    K.wheel_contact(wheel_inputs(speed=20.0, z=-6.0e-5), p, *model.table_args, work, np.zeros(4), diag, out,
+                    np.zeros((K.N_SLOTS, K.N_STATE)), 0.0, False)
     radius = diag[0, K.D_RADIUS]
     g = ZHAI_WORN_COEFFICIENT * radius ** ZHAI_WORN_EXPONENT
     assert diag[0, K.D_N] == pytest.approx((diag[0, K.D_DELTA] / g) ** 1.5, rel=1e-12)

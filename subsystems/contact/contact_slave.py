@@ -1,10 +1,15 @@
 """FMU adapter of the wheel-rail contact (role: contact). It holds no physics: it copies the
 inputs into an array, calls the contact kernel and exposes the outputs.
 
-The unit is algebraic (direct feedthrough, no state): each doStep computes the wheel-rail forces
-from the kinematics currently set on its inputs (INTERFACE, coupling step 3), and so does any
-getReal after new inputs were set, in initialization mode too, so that a master can iterate on
-the direct feedthrough (the static seating of the wheelsets) without stepping.
+Each doStep computes the wheel-rail forces from the kinematics currently set on its inputs
+(INTERFACE, coupling step 3), and so does any getReal after new inputs were set, in
+initialization mode too, so that a master can iterate on the direct feedthrough (the static
+seating of the wheelsets) without stepping. With the transient tangential model
+(``tangential_model`` = 1, kernels.transient_creep) the unit carries an internal state, the
+elastic creep displacement of each contact patch: only doStep(t, h) moves it on (over h, with the
+slip of the kinematics just set); a getReal between steps reads it as it stands. Its outputs
+``ws{j}.{s}.kt`` (tangential stiffness) and ``ws{j}.{s}.creep_rate`` (V / relaxation length) let
+a master check its step against the light rail modes (the algebraic model publishes zeros).
 
 Profiles are chosen by the Real selector parameters ``wheel_profile`` (1 LMA, 2 S1002) and
 ``rail_profile`` (1 CHN60 approximation, 2 60N, 3 UIC60); 0 takes the ``[profiles]`` entry of
@@ -26,7 +31,7 @@ from subsystems.contact.model import Evaluator, build_contact_model
 from subsystems.contact.parameters import (RAIL_CODES, WHEEL_CODES, ContactParameters, code_of,
                                            load_contact_parameters, load_profile_choice, name_of)
 from subsystems.contact.profiles import ProfileError
-from subsystems.interface import role_variables
+from subsystems.interface import WHEELS, role_variables
 
 ROLE = "contact"
 
@@ -39,6 +44,12 @@ def fmu_variables() -> list[fmu.FmuVariable]:
     interface = role_variables(ROLE)
     inputs = fmu.from_interface([v for v in interface if v.causality == "input"], "inputs")
     outputs = fmu.from_interface([v for v in interface if v.causality == "output"], "outputs")
+    outputs += [fmu.FmuVariable(f"ws{j}.{s}.{name}", "output", unit, text, None, "tangential")
+                for j, s in WHEELS for name, unit, text in (
+                    ("kt", "N/m", "tangential contact stiffness of the wheel's contact points, Mindlin no-slip "
+                     "(transient creep model; 0 for the kinematic model or no contact)"),
+                    ("creep_rate", "1/s", "creep relaxation rate V / l of the transient creep model (largest "
+                     "over the contact points)"))]
     calculated = [fmu.FmuVariable("reference_rolling_radius", fmu.CALCULATED_PARAMETER, "m",
                                   "rolling radius at the contact of the centred wheelset (sets the wheel spin)",
                                   None, "calculated")]
@@ -61,7 +72,8 @@ class Contact(Fmi2Slave):
     author = "quakerail"
     description = ("Wheel-rail contact of Jin et al. (2016): profile-based contact search (tread and flange), "
                    "Hertz normal force from the virtual penetration with separation, Kalker creep with "
-                   "Shen-Hedrick-Elkins saturation; algebraic (direct feedthrough)")
+                   "Shen-Hedrick-Elkins saturation; transient creep with a tangential state (stick at rest) "
+                   "or kinematic creepages (algebraic)")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.01, step_size=1e-4)
 
     def set_real(self, vrs, values):
@@ -77,6 +89,7 @@ class Contact(Fmi2Slave):
         super().__init__(**kwargs)
         fmu.setup_slave_io(self, VARIABLES)
         self._calculated = self.table.group_slice("calculated")
+        self._tangential = self.table.group_slice("tangential")
         self._evaluator = None
         self._built_for = None  # parameter values the model was built with
         self._initialised = False
@@ -111,19 +124,21 @@ class Contact(Fmi2Slave):
         self._built_for = current
         self._values[self._calculated] = [float(model.kernel_params[kernels.P_RSPIN])]
 
-    def _compute(self) -> None:
+    def _compute(self, step: float = 0.0, advance: bool = False) -> None:
         if not self._initialised:
             self._ensure_model()
         buf = self._input_buffer
         buf[:] = self._values[self._inputs]
-        self._evaluator.step(buf, self._output_buffer)
+        ev = self._evaluator
+        ev.step(buf, self._output_buffer, step, advance)
         self._values[self._outputs] = self._output_buffer.tolist()
+        self._values[self._tangential] = ev.extra.ravel().tolist()
         self._stale = False
 
     # -- stepping ---------------------------------------------------------------------------
     def do_step(self, current_time, step_size):
         if not fmu.positive_step(self, "contact", step_size):
             return False
-        self._compute()
+        self._compute(step_size, advance=True)
         self._n += 1
         return fmu.outputs_finite(self, "contact", current_time + step_size)

@@ -36,8 +36,15 @@ from subsystems.interface import (CONTACT_DY, CONTACT_FLANGE, CONTACT_FORCE_STRI
                                   WHEELS, WS_ROLL, WS_VROLL, WS_VY, WS_VYAW, WS_VZ, WS_Y, WS_YAW, WS_Z, role_variables)
 
 # parameter vector layout (see model.kernel_parameters)
-P_R0, P_B, P_E, P_NU, P_G, P_MU, P_NORMAL, P_VFLOOR, P_ZHAI_C, P_ZHAI_EXP, P_RSPIN = range(11)
-N_PARAMS = 11
+P_R0, P_B, P_E, P_NU, P_G, P_MU, P_NORMAL, P_VFLOOR, P_ZHAI_C, P_ZHAI_EXP, P_RSPIN, P_TANGENTIAL = range(12)
+N_PARAMS = 12
+#: tangential contact models (P_TANGENTIAL): kinematic creepages, slip velocity / max(V, floor)
+#: (algebraic; the treatment before issue 12), or transient creep with a tangential state
+TANGENTIAL_KINEMATIC, TANGENTIAL_TRANSIENT = 0.0, 1.0
+#: tangential state of one contact point: elastic creep displacements along x, across (in the
+#: contact plane) and the spin's (S_X, S_Y m; S_SPIN rad); see transient_creep
+S_X, S_Y, S_SPIN = range(3)
+N_STATE = 3
 NORMAL_HERTZ, NORMAL_ZHAI = 0, 1
 
 #: layout of the per-slot table fields (last axis of geometry.ContactTables.slots)
@@ -63,8 +70,8 @@ D_WEIGHT, D_DELTA, D_N, D_A, D_B, D_XI_X, D_XI_Y, D_SPIN, D_FX, D_FT, D_ANGLE, D
 N_DIAG = 15
 
 # outputs of one wheel
-O_FX, O_FY, O_FZ, O_N, O_UPLIFT, O_DY, O_FLANGE = range(7)
-N_WHEEL_OUT = 7
+O_FX, O_FY, O_FZ, O_N, O_UPLIFT, O_DY, O_FLANGE, O_KT, O_RATE = range(9)
+N_WHEEL_OUT = 9
 
 _HERTZ_THETA = np.radians(HERTZ_THETA_DEG)
 
@@ -340,7 +347,81 @@ def creep_forces(n_force, a_x, b_y, xi_x, xi_y, spin, G, nu, mu, kalker):
 
 
 @numba.njit(cache=True)
-def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out):
+def relax(u, w, rate, h):
+    """Exact step of du/dt = w - rate u over h with w constant: u e^(-rate h) + w (1 - e^(-rate h)) / rate
+    (u + w h at rate 0)."""
+    x = rate * h
+    if x < 1e-8:
+        return u + w * h
+    e = math.exp(-x)
+    return u * e + w * (1.0 - e) / rate
+
+
+@numba.njit(cache=True)
+def transient_creep(n_force, a_x, b_y, w_x, w_y, w_spin, speed, G, nu, mu, kalker, state, h, advance):
+    """Creep forces (N, on the wheel, contact axes) of one contact point with a tangential state:
+    transient creep, which is Kalker's linear law with Shen-Hedrick-Elkins saturation in steady
+    rolling and Coulomb friction with the contact's elastic tangential compliance at rest.
+
+    The state (S_X, S_Y, S_SPIN) is the elastic creep displacement u of the contact patch, which
+    relaxes toward steady rolling as du/dt = w - (V / l) u (the first-order transient creep of
+    Knothe & Gross-Thebing 1986, Vehicle System Dynamics 15(3), in displacement form so that it
+    holds at V = 0), with w the slip velocity (m/s; rad/s for spin) and l = f22 / k_t one
+    relaxation length for all three: k_t = 4 G sqrt(ab) / (2 - nu) is Mindlin's no-slip
+    tangential stiffness of two equal elastic bodies (Johnson 1985, Contact Mechanics, section
+    7.2; circular patch of the same area), f22 = G ab C22 Kalker's lateral coefficient. The
+    creepages the law sees are u / l, so steady rolling (u = w l / V) gives back w / V, the
+    kinematic creepages, and at V = 0 the force is k_t u across (k_t C11 / C22 along): stick with
+    the contact's compliance. u is held where the linear force reaches 3 mu N (where the
+    saturated force is mu N): beyond it the contact slides at mu N, in the direction the
+    kinematic law gives in steady sliding (one l keeps u parallel to w there).
+
+    n_force: normal force (N); a_x, b_y: semi-axes (m); w_*: slip velocities at the contact;
+    speed: V (m/s); G, nu, mu: as for creep_forces; kalker (4,): scratch; state (N_STATE,):
+    this point's u, advanced over ``h`` (s) with the current slip when ``advance`` (doStep), else
+    only read (outputs between steps). Returns (fx, fy, kt N/m, V / l_y 1/s)."""
+    if n_force <= 0.0:
+        if advance:
+            state[S_X] = 0.0
+            state[S_Y] = 0.0
+            state[S_SPIN] = 0.0
+        return 0.0, 0.0, 0.0, 0.0
+    kalker_coefficients(a_x, b_y, nu, kalker)
+    ab = a_x * b_y
+    f11 = G * ab * kalker[0]
+    f22 = G * ab * kalker[1]
+    f23 = G * ab ** 1.5 * kalker[2]
+    kt = 4.0 * G * math.sqrt(ab) / (2.0 - nu)
+    length = f22 / kt
+    rate = speed / length
+    ux = state[S_X]
+    uy = state[S_Y]
+    us = state[S_SPIN]
+    if advance:
+        ux = relax(ux, w_x, rate, h)
+        uy = relax(uy, w_y, rate, h)
+        us = relax(us, w_spin, rate, h)
+    fx_lin = -f11 * ux / length
+    fy_lin = -(f22 * uy + f23 * us) / length
+    f = math.sqrt(fx_lin * fx_lin + fy_lin * fy_lin)
+    cap = 3.0 * mu * n_force
+    if f > cap:
+        k = cap / f
+        ux *= k
+        uy *= k
+        us *= k
+        fx_lin *= k
+        fy_lin *= k
+    if advance:
+        state[S_X] = ux
+        state[S_Y] = uy
+        state[S_SPIN] = us
+    fx, fy = shen_hedrick_elkins(fx_lin, fy_lin, mu * n_force)
+    return fx, fy, kt, rate
+
+
+@numba.njit(cache=True)
+def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, h, advance):
     """Forces on one LEFT(-equivalent) wheel, by the rail, in track axes; see the module doc.
 
     kin (N_WHEEL_IN,): the wheel's kinematics, W_* (m, rad, m/s, rad/s); p (N_PARAMS,): the
@@ -349,7 +430,10 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out):
     written per contact point, D_* (weight 1, normal approach m, N in N, semi-axes m, creepages 1
     and spin 1/m, creep forces N, angle rad, rolling radius m, lateral position from the wheelset
     centre m, relative curvatures 1/m); out (N_WHEEL_OUT,): written, O_* (Fx, Fy, Fz, total
-    normal force N in N, uplift m, dy m, flange 0/1).
+    normal force N in N, uplift m, dy m, flange 0/1, tangential stiffness k_t N/m and creep
+    relaxation rate V / l 1/s of the transient model, summed and largest over the contact points);
+    state (N_SLOTS, N_STATE): each point's tangential state (transient model only), advanced
+    over ``h`` (s) when ``advance`` (see transient_creep).
     """
     speed = kin[W_SPEED]
     y = kin[W_Y]
@@ -383,14 +467,18 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out):
     fz_sum = 0.0
     n_sum = 0.0
     flange = 0.0
+    kt_sum = 0.0
+    rate_max = 0.0
+    transient = p[P_TANGENTIAL] == TANGENTIAL_TRANSIENT
     for s in range(N_SLOTS):
         for k in range(N_DIAG):
             diag[s, k] = 0.0
         w = work[s, F_PRESENT]
-        if w <= 0.0:
-            continue
         delta_v = -(work[s, F_GAP] + dz)           # vertical interpenetration
-        if delta_v <= 0.0:
+        if w <= 0.0 or delta_v <= 0.0:
+            if advance:                            # no contact at this point: its patch is gone
+                for k in range(N_STATE):
+                    state[s, k] = 0.0
             continue
         theta = work[s, F_ANGLE]
         ct = math.cos(theta)
@@ -416,10 +504,22 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out):
         slip_x = speed - omega * radius - lat * vyaw
         slip_y = vy - rail_vy + radius * wx
         slip_z = vz - rail_vz + lat * wx
-        xi_x = slip_x / v_ref
-        xi_y = (slip_y * ct + slip_z * st) / v_ref
-        spin = (-omega * st + (vyaw + omega * roll) * ct) / v_ref
-        fx_c, ft_c = creep_forces(n_force, a_x, b_y, xi_x, xi_y, spin, G, nu, mu, kalker)
+        slip_t = slip_y * ct + slip_z * st         # across, in the contact plane
+        slip_spin = -omega * st + (vyaw + omega * roll) * ct
+        if transient:
+            fx_c, ft_c, kt, rate = transient_creep(n_force, a_x, b_y, slip_x, slip_t, slip_spin, speed, G, nu, mu,
+                                                   kalker, state[s], h, advance)
+            kt_sum += kt
+            rate_max = max(rate_max, rate)
+            scale = kt / (G * a_x * b_y * kalker[1]) if n_force > 0.0 else 0.0   # 1 / l
+            xi_x = state[s, S_X] * scale
+            xi_y = state[s, S_Y] * scale
+            spin = state[s, S_SPIN] * scale
+        else:
+            xi_x = slip_x / v_ref
+            xi_y = slip_t / v_ref
+            spin = slip_spin / v_ref
+            fx_c, ft_c = creep_forces(n_force, a_x, b_y, xi_x, xi_y, spin, G, nu, mu, kalker)
         fx_sum += fx_c
         fy_sum += -n_force * st + ft_c * ct
         fz_sum += n_force * ct + ft_c * st
@@ -448,6 +548,8 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out):
     out[O_UPLIFT] = max(0.0, gmin + dz)
     out[O_DY] = dy
     out[O_FLANGE] = flange
+    out[O_KT] = kt_sum
+    out[O_RATE] = rate_max
 
 
 N_WHEELS = len(WHEELS)
@@ -456,7 +558,8 @@ N_OUTPUTS = sum(v.causality == OUTPUT for v in role_variables("contact"))
 
 
 @numba.njit(cache=True)
-def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, diag, wheel_out):
+def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, diag, wheel_out, state, h, advance,
+                 extra):
     """All eight wheels from the interface input vector into the interface output vector.
 
     inputs (N_INPUTS,): the contact role's inputs in interface order (speed m/s, wheelset
@@ -466,7 +569,9 @@ def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, di
     (N_WHEEL_IN,), work, kalker, wheel_out (N_WHEEL_OUT,): scratch; diag (N_WHEELS, N_SLOTS,
     N_DIAG): written, each wheel's wheel_contact diagnostics (WHEELS order, left-equivalent).
     A right wheel is computed mirrored: y, roll, yaw, their rates, rail_y and rail_vy change sign
-    on the way in, Fy and dy on the way out.
+    on the way in, Fy and dy on the way out. state (N_WHEELS, N_SLOTS, N_STATE): the tangential
+    states, advanced over ``h`` (s) when ``advance``; extra (N_WHEELS, 2): written, each wheel's
+    k_t (N/m) and relaxation rate (1/s) (wheel_contact's O_KT, O_RATE).
     """
     for w in range(N_WHEELS):
         j = w // 2
@@ -486,7 +591,9 @@ def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, di
         kin[W_RAIL_Z] = inputs[r + RAIL_Z]
         kin[W_RAIL_VY] = mirror * inputs[r + RAIL_VY]
         kin[W_RAIL_VZ] = inputs[r + RAIL_VZ]
-        wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag[w], wheel_out)
+        wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag[w], wheel_out, state[w], h, advance)
+        extra[w, 0] = wheel_out[O_KT]
+        extra[w, 1] = wheel_out[O_RATE]
         f = CONTACT_OUT_FORCES + CONTACT_FORCE_STRIDE * w
         outputs[f + CONTACT_FX] = wheel_out[O_FX]
         outputs[f + CONTACT_FY] = mirror * wheel_out[O_FY] + 0.0  # + 0.0: no -0.0

@@ -45,6 +45,7 @@ def kernel_parameters(params: ContactParameters, spin_radius: float) -> np.ndarr
     p[kernels.P_MU] = params.friction
     p[kernels.P_NORMAL] = params.normal_model
     p[kernels.P_VFLOOR] = params.creep_speed_floor
+    p[kernels.P_TANGENTIAL] = params.tangential_model
     p[kernels.P_ZHAI_C] = ZHAI_WORN_COEFFICIENT
     p[kernels.P_ZHAI_EXP] = ZHAI_WORN_EXPONENT
     return p
@@ -94,18 +95,25 @@ class Evaluator:
         self.kalker = np.zeros(4)
         self.diag = np.zeros((kernels.N_WHEELS, kernels.N_SLOTS, kernels.N_DIAG))
         self.wheel_out = np.zeros(kernels.N_WHEEL_OUT)
+        self.state = np.zeros((kernels.N_WHEELS, kernels.N_SLOTS, kernels.N_STATE))
+        self.extra = np.zeros((kernels.N_WHEELS, 2))
         self._args = (model.kernel_params, *model.table_args)
 
-    def step(self, inputs: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+    def step(self, inputs: np.ndarray, outputs: np.ndarray, h: float = 0.0, advance: bool = False) -> np.ndarray:
+        """The outputs for ``inputs``; ``advance``: a doStep of ``h`` s, which moves the tangential
+        states on (the transient model's); otherwise they are only read."""
         kernels.contact_step(inputs, outputs, *self._args, self.kin, self.work, self.kalker, self.diag,
-                             self.wheel_out)
+                             self.wheel_out, self.state, h, advance, self.extra)
         return outputs
 
     def wheel(self, speed=0.0, y=0.0, z=0.0, roll=0.0, yaw=0.0, vy=0.0, vz=0.0, vroll=0.0, vyaw=0.0,
-              rail_y=0.0, rail_z=0.0, rail_vy=0.0, rail_vz=0.0) -> tuple[np.ndarray, np.ndarray]:
-        """One left wheel: (outputs Fx, Fy, Fz, N, uplift, dy, flange; per-slot diagnostics)."""
+              rail_y=0.0, rail_z=0.0, rail_vy=0.0, rail_vz=0.0, state=None, h=0.0,
+              advance=False) -> tuple[np.ndarray, np.ndarray]:
+        """One left wheel: (outputs Fx, Fy, Fz, N, uplift, dy, flange, k_t, rate; per-slot
+        diagnostics). ``state`` (N_SLOTS, N_STATE): its tangential state (default: at rest)."""
         out = np.zeros(kernels.N_WHEEL_OUT)
         diag = np.zeros((kernels.N_SLOTS, kernels.N_DIAG))
         kin = wheel_inputs(speed, y, z, roll, yaw, vy, vz, vroll, vyaw, rail_y, rail_z, rail_vy, rail_vz)
-        kernels.wheel_contact(kin, *self._args, self.work, self.kalker, diag, out)
+        state = np.zeros((kernels.N_SLOTS, kernels.N_STATE)) if state is None else state
+        kernels.wheel_contact(kin, *self._args, self.work, self.kalker, diag, out, state, h, advance)
         return out, diag

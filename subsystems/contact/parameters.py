@@ -47,7 +47,10 @@ class ContactParameters:
     friction: float = quantity("1", "wheel-rail friction coefficient mu", check="nonnegative")
     normal_model: float = quantity("1", "normal contact law: 0 Hertz (m, n, r table), 1 Zhai's P = (dZ/G)^1.5",
                                    check="nonnegative")
-    creep_speed_floor: float = quantity("m/s", "creepages divide slip velocities by max(speed, this)")
+    creep_speed_floor: float = quantity("m/s", "kinematic model: creepages divide slip velocities by max(speed, this)")
+    tangential_model: float = quantity("1", "tangential contact: 0 kinematic creepages (algebraic), 1 transient creep "
+                                       "with a tangential state (stick at rest, Kalker/Shen-Hedrick-Elkins rolling)",
+                                       check="nonnegative")
 
     def __post_init__(self):
         if not 0.2 <= self.poisson_ratio <= 0.35:
@@ -55,6 +58,9 @@ class ContactParameters:
                                  f"got {self.poisson_ratio}")
         if self.normal_model not in (0.0, 1.0):
             raise ParameterError(f"normal_model must be 0 (Hertz) or 1 (Zhai), got {self.normal_model}")
+        if self.tangential_model not in (0.0, 1.0):
+            raise ParameterError(f"tangential_model must be 0 (kinematic creepages) or 1 (transient creep), "
+                                 f"got {self.tangential_model}")
 
     @property
     def shear_modulus(self) -> float:
