@@ -13,12 +13,14 @@ from pathlib import Path
 import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
+from scipy.linalg import lu_factor, lu_solve
 
 from subsystems.common import fmu
 from subsystems.common.params import ParameterError, check_value
 from subsystems.interface import role_variables
-from subsystems.track_bridge.kernels import accelerations, empty_state, pack_outputs, track_bridge_step
-from subsystems.track_bridge.model import TrackBridgeModel, build_model, scratch, static_equilibrium
+from subsystems.track_bridge.kernels import (N_WHEELSETS, accelerations, empty_state, pack_outputs,
+                                             track_bridge_step)
+from subsystems.track_bridge.model import TrackBridgeModel, build_model, scratch
 from subsystems.track_bridge.parameters import Design, load_design
 
 ROLE = "track_bridge"
@@ -113,11 +115,27 @@ def fmu_variables(design: Design, model: TrackBridgeModel) -> list[fmu.FmuVariab
 
 
 class TrackBridge(Fmi2Slave):
+    """The track_bridge unit. In initialisation mode it keeps its static state consistent with its
+    inputs (FMI 2.0 lets a master set inputs there and read outputs that follow from them): a set
+    of inputs or parameters marks the state stale, and the next get (or exitInitializationMode)
+    recomputes it. The parameter part (model, damping, monitor point) is redone only when a
+    parameter changed; the static part (rails and deck at rest under the input forces Fy and Fz at
+    the input positions) is one kernel evaluation and one back-substitution with the equilibrium
+    matrix factorised once per set of wheelset positions. exitInitializationMode keeps the state
+    of the last recompute (it recomputes only if something was set since)."""
+
     author = "quakerail"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.1, step_size=1e-4)
 
-    get_real = fmu.get_real
-    set_real = fmu.set_real
+    def get_real(self, vrs):
+        if self._stale:
+            self._refresh()
+        return fmu.get_real(self, vrs)
+
+    def set_real(self, vrs, values):
+        fmu.set_real(self, vrs, values)
+        if self._in_init:
+            self._stale = True
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -131,23 +149,47 @@ class TrackBridge(Fmi2Slave):
         fmu.setup_slave_io(self, fmu.VariableTable(fmu_variables(self._design, self._default_model)))
         self._summary = self.table.group_slice("summary")
         self._values[self._summary] = list(design_summary(self._default_model).values())
+        self._parameter_refs = [self.table.index[n] for n in self.table.names("parameters")]
         self._model = None
+        self._model_parameters = None   # the parameter values the model was built with
+        self._equilibrium = None        # (wheelset positions, LU factors of the equilibrium matrix)
+        self._in_init = False
+        self._stale = False
 
     # -- life cycle -------------------------------------------------------------------------
     setup_experiment = fmu.setup_experiment
     _parameter = fmu.parameter_value
 
     def enter_initialization_mode(self):
-        self._initialise()
+        self._in_init = True
+        self._refresh_parameters()  # a bad parameter is refused here
+        self._stale = True          # the static part waits for the inputs (first get or exit)
 
     def exit_initialization_mode(self):
-        self._initialise()
+        if self._stale:
+            self._refresh()
+        self._in_init = False
         fmu.end_initialisation(self)
 
-    def _initialise(self) -> None:
+    def _refresh(self) -> None:
+        """The initial state from the current parameters and inputs: the parameter part if a
+        parameter changed since the model was set up, then the static part. Stays stale if it
+        fails (a bad parameter): every later get and the exit fail again."""
+        self._refresh_parameters()
+        self._static_state()
+        self._stale = False
+
+    def _refresh_parameters(self) -> None:
+        params = [self._values[i] for i in self._parameter_refs]
+        if params != self._model_parameters:
+            self._set_up_model()
+            self._model_parameters = params
+
+    def _set_up_model(self) -> None:
+        """Parameter part: check the parameters, build (or reuse) the model, the kernel's scratch."""
         where = f"{self._design.fmu_name} FMU parameters"
         zeta = check_value("damping_ratio", self._parameter("damping_ratio"), "nonnegative", where)
-        static = check_value("static_start", self._parameter("static_start"), "nonnegative", where)
+        check_value("static_start", self._parameter("static_start"), "nonnegative", where)
         span = check_value("monitor_span", self._parameter("monitor_span"), "nonnegative", where)
         p = self._design.bridge
         if p is not None and (span != round(span) or not 1 <= span <= p.n_spans):
@@ -155,18 +197,47 @@ class TrackBridge(Fmi2Slave):
                                  f"got {span!r}")
         model = self._default_model if p is None or zeta == p.damping_ratio else build_model(self._design,
                                                                                              damping_ratio=zeta)
+        if model is not self._model:
+            self._equilibrium = None
         self._model = model
         self._kernel_args = model.kernel_args()
         self._rows, self._deck = scratch(model)
         self._monitor = model.monitor_rows(int(span)) if p is not None else np.zeros((3, 0))
+
+    def _static_state(self) -> None:
+        """Static part: at rest (V = 0), and with static_start = 1 in equilibrium A(X) = 0 under the
+        current inputs (forces Fy, Fz at the wheelset positions, ground accelerations)."""
+        model = self._model
         self._x, self._v, self._a, self._a_prev = empty_state(model.n_modes)
         self._input_buffer[:] = self._values[self._inputs]
-        if static >= 0.5:
-            self._x[:] = static_equilibrium(model, self._input_buffer)
+        if self._parameter("static_start") >= 0.5:
+            self._x[:] = self._equilibrium_state(self._input_buffer)
         # A_0 and the deck forms beneath the wheelsets, so that the initial outputs are complete
         accelerations(self._x, self._v, self._input_buffer, *self._kernel_args, self._rows, self._deck, self._a)
         self._n = 0
         self._publish()
+
+    def _equilibrium_state(self, inputs: np.ndarray) -> np.ndarray:
+        """X with A(X, V = 0, inputs) = 0 (as model.static_equilibrium). A is affine in X with a
+        matrix that depends on the wheelset positions only (forces and ground accelerations enter
+        its constant term), so the matrix is read off the kernel and factorised once per set of
+        positions; each recompute is then one kernel call and one back-substitution."""
+        positions = tuple(inputs[2:2 + N_WHEELSETS].tolist())
+        zero = np.zeros(self._model.n_states)
+        b = np.zeros_like(zero)
+        accelerations(zero, zero, inputs, *self._kernel_args, self._rows, self._deck, b)
+        if self._equilibrium is None or self._equilibrium[0] != positions:
+            n = zero.size
+            matrix = np.empty((n, n))
+            unit = np.zeros(n)
+            col = np.zeros(n)
+            for i in range(n):
+                unit[i] = 1.0
+                accelerations(unit, zero, inputs, *self._kernel_args, self._rows, self._deck, col)
+                matrix[:, i] = col - b
+                unit[i] = 0.0
+            self._equilibrium = (positions, lu_factor(matrix))
+        return lu_solve(self._equilibrium[1], -b)
 
     def _publish(self) -> None:
         pack_outputs(self._x, self._v, self._a, self._input_buffer, self._rows, self._monitor, self._output_buffer)

@@ -59,45 +59,88 @@ VARIABLES = fmu.VariableTable(fmu_variables())
 
 
 class Vehicle(Fmi2Slave):
+    """The vehicle unit. In initialisation mode it keeps its static state consistent with its
+    parameters and inputs (FMI 2.0 lets a master set them there and read outputs that follow from
+    them): a set marks the state stale, and the next get (or exitInitializationMode) recomputes it.
+    The parameter part (the car's model, speed, start position) is redone only when one of those
+    parameters changed; the static part (wheelsets held at ws{j}.z0, car body and trucks at rest on
+    their suspensions, and the wheel loads ws{j}.{s}.Fz_static that hold the wheelsets there) is
+    one small solve. exitInitializationMode keeps the state of the last recompute (it recomputes
+    only if something was set since)."""
+
     author = "quakerail"
     description = ("Railway car of Jin et al. (2016): car body, two trucks, four wheelsets, 31 DOF, "
                    "primary and secondary suspensions, anti-roll bars, lateral stoppers; Zhai's explicit method")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-4)
 
-    get_real = fmu.get_real
-    set_real = fmu.set_real
+    def get_real(self, vrs):
+        if self._stale:
+            self._refresh()
+        return fmu.get_real(self, vrs)
+
+    def set_real(self, vrs, values):
+        fmu.set_real(self, vrs, values)
+        if self._in_init:
+            self._stale = True
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         fmu.setup_slave_io(self, VARIABLES)
         self._static = self.table.group_slice("static")
+        self._height_refs = [self.table.index[f"ws{j}.z0"] for j in range(1, 5)]
+        heights = set(self._height_refs)
+        self._parameter_refs = [i for i, v in enumerate(self.table.variables)
+                                if v.causality == fmu.PARAMETER and i not in heights]
         self._model = None
+        self._model_parameters = None  # the parameter values (all but ws{j}.z0) the model was built with
+        self._in_init = False
+        self._stale = False
 
     # -- life cycle -------------------------------------------------------------------------
     setup_experiment = fmu.setup_experiment
     _parameter = fmu.parameter_value
 
     def enter_initialization_mode(self):
-        self._initialise()
+        self._in_init = True
+        self._refresh()
 
     def exit_initialization_mode(self):
-        self._initialise()
+        if self._stale:
+            self._refresh()
+        self._in_init = False
         fmu.end_initialisation(self)
 
-    def _initialise(self) -> None:
+    def _refresh(self) -> None:
+        """The initial state from the current parameters: the parameter part if one of its
+        parameters changed since the model was built, then the static part. Stays stale if it
+        fails (a bad parameter): every later get and the exit fail again."""
+        params = [self._values[i] for i in self._parameter_refs]
+        if params != self._model_parameters:
+            self._set_up_model()
+            self._model_parameters = params
+        self._static_state()
+        self._stale = False
+
+    def _set_up_model(self) -> None:
+        """Parameter part: the car's parameters checked and its model built; speed and start position."""
         params = from_mapping(VehicleParameters, {n: self._parameter(n) for n in self.table.names("parameters")},
                               where="vehicle FMU parameters")
         where = "vehicle FMU parameters"
         self._speed = check_value("running_speed", self._parameter("running_speed"), "nonnegative", where)
         self._x0 = check_value("x0", self._parameter("x0"), "finite", where)
-        wheelset_z = np.array([check_value(f"ws{j}.z0", self._parameter(f"ws{j}.z0"), "finite", where)
-                               for j in range(1, 5)])
         model = build_model(params)
         self._model = model
         self._kernel_args = (model.stiffness, model.damping, model.force_map, model.constant_force,
                              1.0 / model.mass, model.lateral_inertia, model.vertical_inertia,
                              model.stopper_rows, model.k_stopper, model.stopper_gap)
-        self._x, loads = initial_state(model, wheelset_z)
+
+    def _static_state(self) -> None:
+        """Static part: wheelsets held at ws{j}.z0, the rest of the car in equilibrium on them, at
+        rest; the wheel loads that hold them published as ws{j}.{s}.Fz_static."""
+        where = "vehicle FMU parameters"
+        wheelset_z = np.array([check_value(f"ws{j}.z0", self._parameter(f"ws{j}.z0"), "finite", where)
+                               for j in range(1, 5)])
+        self._x, loads = initial_state(self._model, wheelset_z)
         self._v = np.zeros_like(self._x)
         self._a = np.zeros_like(self._x)
         self._a_prev = np.zeros_like(self._x)
