@@ -83,5 +83,39 @@ def main() -> None:
         print(f"    {name:30s} {us:7.1f} us  ({us / timed:5.1%})")
 
 
+    tangential_models(config)
+
+
+def _with(config, speed: float, model: float):
+    units = dict(config.units)
+    units["vehicle"] = dataclasses.replace(units["vehicle"],
+                                           parameters={**units["vehicle"].parameters, "running_speed": speed})
+    units["contact"] = dataclasses.replace(units["contact"],
+                                           parameters={**units["contact"].parameters, "tangential_model": model})
+    return dataclasses.replace(config, units=units)
+
+
+def tangential_models(config, repeats: int = 3) -> None:
+    """Cost per coupled step of the two tangential contact models (issue 12), interleaved and
+    the best of ``repeats`` taken, at 0 m/s (the kinematic model cannot run there at this step)
+    and 30 m/s."""
+    cases = [(0.0, 1.0), (30.0, 1.0), (30.0, 0.0)]
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(repeats):
+        for speed, model in cases:
+            master = Master(_with(config, speed, model), stop_time=N * config.step)
+            try:
+                _, _, info = master.run(progress=False)
+            finally:
+                master.close()
+            best[(speed, model)] = min(best[(speed, model)], info["us_per_step"])
+    print(f"contact tangential model, us per coupled step (best of {repeats}, {N} steps):")
+    for (speed, model), us in best.items():
+        name = "transient (state)" if model == 1.0 else "kinematic (algebraic)"
+        print(f"  {name:22s} at {speed:4.0f} m/s: {us:7.1f} us")
+    ratio = best[(30.0, 1.0)] / best[(30.0, 0.0)]
+    print(f"  transient / kinematic at 30 m/s: {ratio:.3f}")
+
+
 if __name__ == "__main__":
     main()

@@ -93,6 +93,7 @@ class FmuUnit:
         if problem:
             raise FmuError(f"{self.path}: {problem}")
         self.messages: list[str] = []
+        self._broken = False  # a call returned fmi2Error or fmi2Fatal
         try:
             self._load(instance_name)
         except BaseException as exc:
@@ -155,6 +156,8 @@ class FmuUnit:
         try:
             return func(*args, **kwargs)
         except FMICallException as exc:
+            if getattr(exc, "status", 3) >= 3:
+                self._broken = True
             detail = "; ".join(self.messages[-3:]) or "no message logged"
             raise FmuError(f"{self.path.name}: {what} failed ({exc}): {detail}") from None
 
@@ -192,6 +195,8 @@ class FmuUnit:
             self._call(self.fmu.setReal, "setReal", list(refs.array), [float(v) for v in values.values()])
 
     def _fail(self, what: str, status: int) -> None:
+        if status >= 3:  # fmi2Error or fmi2Fatal: from now on only fmi2FreeInstance is allowed
+            self._broken = True
         detail = "; ".join(self.messages[-3:]) or "no message logged"
         raise FmuError(f"{self.path.name}: {what} failed with status {status} "
                        f"({_STATUS.get(status, status)}): {detail}")
@@ -231,10 +236,11 @@ class FmuUnit:
         if self._alive:
             self._alive = False
             try:
-                try:
-                    self.fmu.terminate()
-                except FMICallException:
-                    pass
+                if not self._broken:  # FMI 2.0: after fmi2Error/fmi2Fatal, no fmi2Terminate (pythonfmu
+                    try:              # 0.7's wrapper crashes on it after two fatal calls)
+                        self.fmu.terminate()
+                    except FMICallException:
+                        pass
                 self.fmu.freeInstance()
             finally:
                 self._remove_copy()
