@@ -31,11 +31,15 @@ from subsystems.interface import WHEELS, WHEELSETS
 DISPLACEMENT_BOUND = 2.0
 #: With 'auto' stop, the run ends when the last wheelset is this far past the bridge's end (m).
 LEAVE_MARGIN = 0.0
-#: Zhai's velocity predictor is the Adams-Bashforth 2 formula; on the damping of the lateral
-#: creep force (c = dFy/dv, about f22/V) acting on the light lateral rail mode it is stable only
-#: for h c / M < 1, beyond which wheel and rail ring at the Nyquist frequency. The master refuses
-#: a scenario with h c / M above this bound at the static state: dynamic wheel loads up to twice
-#: the static ones raise c by 2^(2/3) = 1.59 (Hertz: c ~ ab ~ N^(2/3)), still below 1.
+#: Zhai's velocity predictor is the Adams-Bashforth 2 formula; on the damping that one step of
+#: the contact feeds back per unit of lateral slip velocity (c: about f22/V for the kinematic creep
+#: model, k_t (1 - e^(-rh))/r for the transient one, k_t h at rest) acting on the light lateral rail
+#: mode it is stable only for h c / M below about 1, beyond which wheel and rail ring at the Nyquist
+#: frequency (measured with the transient model at 0 and 30 m/s on the paper's bridge: no ringing at
+#: h c / M = 0.57 and 0.77, 99.9 % of the rail's velocity spectrum above 0.4/h at 1.1 and 1.7). The
+#: master refuses a scenario with h c / M above this bound at the static state: dynamic wheel loads
+#: up to twice the static ones raise c by 2^(2/3) = 1.59 (kinematic: c ~ ab ~ N^(2/3)) or 2^(1/3)
+#: (transient at rest: k_t ~ sqrt(ab)).
 CREEP_STABILITY_LIMIT = 0.6
 
 

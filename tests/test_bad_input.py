@@ -266,6 +266,7 @@ def test_creep_stability_advice_is_rounded_down(tmp_path):
     the advice is the bound floored to two significant digits, and a run at it is accepted."""
     text = BASE.replace(f'fmu = "{FMUS / "vehicle.fmu"}"', f'fmu = "{FMUS / "vehicle.fmu"}"\n'
                         "parameters = { running_speed = 24.0 }")
+    text = text.replace(CONTACT, CONTACT + "\nparameters = { tangential_model = 0.0 }")  # the kinematic model
     cfg = load_config(_write(tmp_path, "scenario.toml", text))
     with pytest.raises(ConfigError, match=r"too large for the lateral creep damping") as info:
         M.Master(cfg)
@@ -282,6 +283,27 @@ def test_creep_stability_advice_is_rounded_down(tmp_path):
     digit = 10.0 ** (math.floor(math.log10(bound)) - 1)
     assert advice <= bound < advice + digit * (1 + 1e-9)  # the largest two-digit step below the bound
     assert float(f"{bound:.2g}") > bound, "this speed no longer shows the rounding; pick another"
+
+
+def test_transient_creep_guard_names_the_largest_step_that_holds(tmp_path):
+    """The transient model at rest acts as the tangential stiffness k_t on the rail's lateral mode:
+    h c / M = k_t h^2 / M. At 3e-4 s that is 1.7 (measured: the rail rings, 99.9 % of its velocity
+    spectrum above 0.4/h; at 2e-4 s, ratio 0.77, it does not); the advice is the step where the
+    ratio is 0.6, floored to two digits, and a master accepts it."""
+    text = BASE.replace(f'fmu = "{FMUS / "vehicle.fmu"}"', f'fmu = "{FMUS / "vehicle.fmu"}"\n'
+                        "parameters = { running_speed = 0.0 }")
+    cfg = load_config(_write(tmp_path, "scenario.toml", text))
+    import dataclasses
+
+    with pytest.raises(ConfigError, match=r"too large for the lateral creep damping") as info:
+        M.Master(dataclasses.replace(cfg, step=3e-4))
+    advice = float(re.search(r"step <= (\S+) s", str(info.value)).group(1))
+    master = M.Master(dataclasses.replace(cfg, step=advice))
+    try:
+        ratio = master.creep_stability
+    finally:
+        master.close()
+    assert 0.6 * (advice / (advice + 10.0 ** (math.floor(math.log10(advice)) - 1))) ** 2 < ratio <= 0.6
 
 
 @pytest.mark.parametrize("x, text", [(1.08e-4, "0.0001"), (8.678e-5, "8.6e-05"), (9.99e-5, "9.9e-05"),

@@ -26,7 +26,8 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def scenario(tmp_path: Path, built: dict, bridge: str = "track_bridge_ground", ground: str = 'source = "none"',
-             simulation: str = "stop_time = 0.5", vehicle_params: str = "", name: str = "cosim.toml") -> Path:
+             simulation: str = "stop_time = 0.5", vehicle_params: str = "", name: str = "cosim.toml",
+             contact_params: str = "") -> Path:
     text = f"""
 [simulation]
 {simulation}
@@ -37,6 +38,7 @@ parameters = {{ {vehicle_params} }}
 fmu = "{built[bridge]}"
 [units.contact]
 fmu = "{built['contact']}"
+parameters = {{ {contact_params} }}
 [ground_motion]
 {ground}
 [output]
@@ -238,9 +240,16 @@ def test_bad_input_gives_clear_errors_and_leaves_nothing(tmp_path, built_fmus):
 
 
 def test_step_beyond_creep_stability_is_refused(tmp_path, built_fmus):
-    cfg = load_config(scenario(tmp_path, built_fmus, vehicle_params="running_speed = 15.0"))
+    """The kinematic creep model (the treatment before issue 12) cannot run 15 m/s at 1e-4 s;
+    the transient model (the default) can."""
+    cfg = load_config(scenario(tmp_path, built_fmus, vehicle_params="running_speed = 15.0",
+                               contact_params="tangential_model = 0.0"))
     with pytest.raises(ConfigError, match=r"too large for the lateral creep damping.*step <="):
         Master(cfg)
+    master = Master(load_config(scenario(tmp_path, built_fmus, vehicle_params="running_speed = 15.0",
+                                         name="transient.toml")))
+    master.close()
+    assert master.creep_stability < 0.3
 
 
 def test_interface_check_lists_every_problem(built_fmus):
