@@ -3,6 +3,8 @@ creepage, the Shen-Hedrick-Elkins saturation (Shen, Hedrick & Elkins 1983) to mu
 creepage, and |T| <= mu N for any kinematics (property test)."""
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import numpy as np
@@ -20,7 +22,9 @@ W_STATIC = 44010 * 9.81 / 8
 
 @pytest.fixture(scope="module")
 def model():
-    return build_contact_model(load_contact_parameters(), "LMA", "CHN60")
+    """The kinematic creepage model (tangential_model = 0): the creep law itself, algebraic.
+    The transient model's steady rolling equals it (tests/test_contact_transient.py)."""
+    return build_contact_model(dataclasses.replace(load_contact_parameters(), tangential_model=0.0), "LMA", "CHN60")
 
 
 def test_kalker_coefficients_at_table_nodes():

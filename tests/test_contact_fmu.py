@@ -3,6 +3,8 @@ runs, results through fmpy equal direct kernel calls, the modelDescription decla
 as depending on the inputs (direct feedthrough), bad profile choices are rejected by name."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
@@ -27,7 +29,9 @@ def contact_fmu(built_fmus):
 
 @pytest.fixture(scope="module")
 def evaluator():
-    return Evaluator(build_contact_model(load_contact_parameters(), "LMA", "CHN60"))
+    """The kinematic creepage model (algebraic): FMU outputs equal one kernel call per step."""
+    return Evaluator(build_contact_model(dataclasses.replace(load_contact_parameters(), tangential_model=0.0),
+                                         "LMA", "CHN60"))
 
 
 def test_fmpy_validate_reports_no_problems(contact_fmu):
@@ -47,33 +51,50 @@ def test_model_description_direct_feedthrough(contact_fmu):
 
 
 def test_fmpy_simulate_runs(contact_fmu, evaluator):
-    start = {"speed": 20.0, "ws1.z": -7e-5, "ws2.z": -7e-5, "ws3.y": 0.004, "ws4.z": 0.001}
+    start = {"speed": 20.0, "ws1.z": -7e-5, "ws2.z": -7e-5, "ws3.y": 0.004, "ws4.z": 0.001, "tangential_model": 0.0}
     res = simulate_fmu(str(contact_fmu), start_time=0.0, stop_time=1e-3, output_interval=1e-4, start_values=start)
     assert len(res) >= 10
-    x = np.array([start.get(n, 0.0) for n in INPUTS])
+    x = np.array([start.get(n, 0.0) for n in INPUTS])  # (tangential_model is a parameter, not an input)
     expected = dict(zip(OUTPUTS, evaluator.step(x, np.zeros(len(OUTPUTS)))))
     for name in ("ws1.L.Fz", "ws1.R.Fy", "ws2.L.N", "ws3.L.Fy", "ws4.R.uplift"):
         assert np.all(res[name][1:] == expected[name]), name
     assert res["ws4.R.uplift"][-1] == pytest.approx(0.001, abs=1e-12)
 
 
-def test_fmpy_results_equal_direct_kernel_calls(contact_fmu, evaluator):
+def random_inputs(rng) -> np.ndarray:
+    x = np.zeros(len(INPUTS))
+    x[0] = 20.0
+    x[1:33] = rng.normal(0.0, [4e-3, 5e-5, 2e-3, 2e-3, 0.05, 0.05, 0.1, 0.1] * 4)
+    x[2:33:8] -= 8e-5
+    x[33:] = rng.normal(0.0, 2e-4, 32)
+    return x
+
+
+@pytest.mark.parametrize("model", [0.0, 1.0])
+def test_fmpy_results_equal_direct_kernel_calls(contact_fmu, model):
+    """Both tangential models: the FMU's outputs after each doStep equal the kernels called with
+    the same inputs (the transient model's state advanced over the same steps, and set to steady
+    rolling at the end of initialisation)."""
+    from subsystems.contact import kernels as K
+
     rng = np.random.default_rng(11)
+    ev = Evaluator(build_contact_model(dataclasses.replace(load_contact_parameters(), tangential_model=model),
+                                       "LMA", "CHN60"))
     unit = FmuUnit(contact_fmu)
     try:
-        unit.initialize(0.0)
+        unit.enter_initialization(0.0, {"tangential_model": model})
         refs_in, refs_out = unit.refs(INPUTS), unit.refs(OUTPUTS)
+        x0 = random_inputs(rng)
+        unit.set(refs_in, x0)
+        unit.exit_initialization()
+        ev.step(x0, np.zeros(len(OUTPUTS)), 0.0, K.STATE_STEADY)
         got = np.zeros(len(OUTPUTS))
         for n in range(40):
-            x = np.zeros(len(INPUTS))
-            x[0] = 20.0
-            x[1:33] = rng.normal(0.0, [4e-3, 5e-5, 2e-3, 2e-3, 0.05, 0.05, 0.1, 0.1] * 4)
-            x[2:33:8] -= 8e-5
-            x[33:] = rng.normal(0.0, 2e-4, 32)
+            x = random_inputs(rng)
             unit.set(refs_in, x)
             unit.do_step(n * 1e-4, 1e-4)
             unit.get(refs_out, got)
-            want = evaluator.step(x, np.zeros(len(OUTPUTS)))
+            want = ev.step(x, np.zeros(len(OUTPUTS)), 1e-4, K.STATE_ADVANCE)
             np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-9)
         assert np.any(got[2::3][:8] > 0)  # loaded wheels
     finally:
@@ -119,7 +140,7 @@ def test_outputs_follow_inputs_without_a_step(contact_fmu, evaluator):
     and between steps, getReal after setReal returns the outputs of the new inputs."""
     unit = FmuUnit(contact_fmu)
     try:
-        unit.enter_initialization(0.0)
+        unit.enter_initialization(0.0, {"tangential_model": 0.0})
         refs_in, refs_out = unit.refs(INPUTS), unit.refs(OUTPUTS)
         got = np.zeros(len(OUTPUTS))
         for z in (-2e-5, -7e-5, 1e-3):

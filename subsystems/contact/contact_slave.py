@@ -7,7 +7,8 @@ initialization mode too, so that a master can iterate on the direct feedthrough 
 seating of the wheelsets) without stepping. With the transient tangential model
 (``tangential_model`` = 1, kernels.transient_creep) the unit carries an internal state, the
 elastic creep displacement of each contact patch: only doStep(t, h) moves it on (over h, with the
-slip of the kinematics just set); a getReal between steps reads it as it stands. Its outputs
+slip of the kinematics just set); a getReal between steps reads it as it stands; in
+initialisation mode it is set to steady rolling under the kinematics set (at rest: no creep). Its outputs
 ``ws{j}.{s}.kt`` (tangential stiffness) and ``ws{j}.{s}.creep_rate`` (V / relaxation length) let
 a master check its step against the light rail modes (the algebraic model publishes zeros).
 
@@ -93,6 +94,7 @@ class Contact(Fmi2Slave):
         self._evaluator = None
         self._built_for = None  # parameter values the model was built with
         self._initialised = False
+        self._stepping = False  # past exitInitializationMode: the tangential states move only in doStep
         self._stale = True
 
     _parameter = fmu.parameter_value
@@ -102,6 +104,7 @@ class Contact(Fmi2Slave):
         self._ensure_model()
         self._initialised = True
         self._compute()
+        self._stepping = True
         fmu.end_initialisation(self)
 
     def _ensure_model(self) -> None:
@@ -130,7 +133,10 @@ class Contact(Fmi2Slave):
         buf = self._input_buffer
         buf[:] = self._values[self._inputs]
         ev = self._evaluator
-        ev.step(buf, self._output_buffer, step, advance)
+        # initialisation: the tangential states in steady rolling under the kinematics set (a car
+        # that starts rolling starts in steady rolling, as the kinematic creepages would have it)
+        mode = kernels.STATE_ADVANCE if advance else kernels.STATE_READ if self._stepping else kernels.STATE_STEADY
+        ev.step(buf, self._output_buffer, step, mode)
         self._values[self._outputs] = self._output_buffer.tolist()
         self._values[self._tangential] = ev.extra.ravel().tolist()
         self._stale = False

@@ -45,6 +45,10 @@ TANGENTIAL_KINEMATIC, TANGENTIAL_TRANSIENT = 0.0, 1.0
 #: contact plane) and the spin's (S_X, S_Y m; S_SPIN rad); see transient_creep
 S_X, S_Y, S_SPIN = range(3)
 N_STATE = 3
+#: what an evaluation does with the tangential state: read it as it stands (outputs between
+#: steps), advance it over the step (doStep), or set it to steady rolling under the current
+#: kinematics (initialisation: a car that starts rolling starts in steady rolling)
+STATE_READ, STATE_ADVANCE, STATE_STEADY = 0, 1, 2
 NORMAL_HERTZ, NORMAL_ZHAI = 0, 1
 
 #: layout of the per-slot table fields (last axis of geometry.ContactTables.slots)
@@ -358,7 +362,7 @@ def relax(u, w, rate, h):
 
 
 @numba.njit(cache=True)
-def transient_creep(n_force, a_x, b_y, w_x, w_y, w_spin, speed, G, nu, mu, kalker, state, h, advance):
+def transient_creep(n_force, a_x, b_y, w_x, w_y, w_spin, speed, G, nu, mu, kalker, state, h, mode):
     """Creep forces (N, on the wheel, contact axes) of one contact point with a tangential state:
     transient creep, which is Kalker's linear law with Shen-Hedrick-Elkins saturation in steady
     rolling and Coulomb friction with the contact's elastic tangential compliance at rest.
@@ -378,10 +382,11 @@ def transient_creep(n_force, a_x, b_y, w_x, w_y, w_spin, speed, G, nu, mu, kalke
 
     n_force: normal force (N); a_x, b_y: semi-axes (m); w_*: slip velocities at the contact;
     speed: V (m/s); G, nu, mu: as for creep_forces; kalker (4,): scratch; state (N_STATE,):
-    this point's u, advanced over ``h`` (s) with the current slip when ``advance`` (doStep), else
-    only read (outputs between steps). Returns (fx, fy, kt N/m, V / l_y 1/s)."""
+    this point's u; ``mode``: STATE_ADVANCE moves it over ``h`` (s) with the current slip
+    (doStep), STATE_STEADY sets it to steady rolling u = w l / V (kept as it is at V = 0),
+    STATE_READ only reads it (outputs between steps). Returns (fx, fy, kt N/m, V / l 1/s)."""
     if n_force <= 0.0:
-        if advance:
+        if mode != STATE_READ:
             state[S_X] = 0.0
             state[S_Y] = 0.0
             state[S_SPIN] = 0.0
@@ -397,10 +402,14 @@ def transient_creep(n_force, a_x, b_y, w_x, w_y, w_spin, speed, G, nu, mu, kalke
     ux = state[S_X]
     uy = state[S_Y]
     us = state[S_SPIN]
-    if advance:
+    if mode == STATE_ADVANCE:
         ux = relax(ux, w_x, rate, h)
         uy = relax(uy, w_y, rate, h)
         us = relax(us, w_spin, rate, h)
+    elif mode == STATE_STEADY and rate > 0.0:
+        ux = w_x / rate
+        uy = w_y / rate
+        us = w_spin / rate
     fx_lin = -f11 * ux / length
     fy_lin = -(f22 * uy + f23 * us) / length
     f = math.sqrt(fx_lin * fx_lin + fy_lin * fy_lin)
@@ -412,7 +421,7 @@ def transient_creep(n_force, a_x, b_y, w_x, w_y, w_spin, speed, G, nu, mu, kalke
         us *= k
         fx_lin *= k
         fy_lin *= k
-    if advance:
+    if mode != STATE_READ:
         state[S_X] = ux
         state[S_Y] = uy
         state[S_SPIN] = us
@@ -421,7 +430,7 @@ def transient_creep(n_force, a_x, b_y, w_x, w_y, w_spin, speed, G, nu, mu, kalke
 
 
 @numba.njit(cache=True)
-def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, h, advance):
+def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, h, mode):
     """Forces on one LEFT(-equivalent) wheel, by the rail, in track axes; see the module doc.
 
     kin (N_WHEEL_IN,): the wheel's kinematics, W_* (m, rad, m/s, rad/s); p (N_PARAMS,): the
@@ -432,8 +441,8 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
     centre m, relative curvatures 1/m); out (N_WHEEL_OUT,): written, O_* (Fx, Fy, Fz, total
     normal force N in N, uplift m, dy m, flange 0/1, tangential stiffness k_t N/m and creep
     relaxation rate V / l 1/s of the transient model, summed and largest over the contact points);
-    state (N_SLOTS, N_STATE): each point's tangential state (transient model only), advanced
-    over ``h`` (s) when ``advance`` (see transient_creep).
+    state (N_SLOTS, N_STATE): each point's tangential state (transient model only), read, advanced
+    over ``h`` (s) or set to steady rolling by ``mode`` (STATE_*, see transient_creep).
     """
     speed = kin[W_SPEED]
     y = kin[W_Y]
@@ -476,7 +485,7 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
         w = work[s, F_PRESENT]
         delta_v = -(work[s, F_GAP] + dz)           # vertical interpenetration
         if w <= 0.0 or delta_v <= 0.0:
-            if advance:                            # no contact at this point: its patch is gone
+            if mode != STATE_READ:                 # no contact at this point: its patch is gone
                 for k in range(N_STATE):
                     state[s, k] = 0.0
             continue
@@ -508,7 +517,7 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
         slip_spin = -omega * st + (vyaw + omega * roll) * ct
         if transient:
             fx_c, ft_c, kt, rate = transient_creep(n_force, a_x, b_y, slip_x, slip_t, slip_spin, speed, G, nu, mu,
-                                                   kalker, state[s], h, advance)
+                                                   kalker, state[s], h, mode)
             kt_sum += kt
             rate_max = max(rate_max, rate)
             scale = kt / (G * a_x * b_y * kalker[1]) if n_force > 0.0 else 0.0   # 1 / l
@@ -558,7 +567,7 @@ N_OUTPUTS = sum(v.causality == OUTPUT for v in role_variables("contact"))
 
 
 @numba.njit(cache=True)
-def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, diag, wheel_out, state, h, advance,
+def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, diag, wheel_out, state, h, mode,
                  extra):
     """All eight wheels from the interface input vector into the interface output vector.
 
@@ -570,7 +579,7 @@ def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, di
     N_DIAG): written, each wheel's wheel_contact diagnostics (WHEELS order, left-equivalent).
     A right wheel is computed mirrored: y, roll, yaw, their rates, rail_y and rail_vy change sign
     on the way in, Fy and dy on the way out. state (N_WHEELS, N_SLOTS, N_STATE): the tangential
-    states, advanced over ``h`` (s) when ``advance``; extra (N_WHEELS, 2): written, each wheel's
+    states, read, advanced over ``h`` (s) or set to steady rolling by ``mode``; extra (N_WHEELS, 2): written, each wheel's
     k_t (N/m) and relaxation rate (1/s) (wheel_contact's O_KT, O_RATE).
     """
     for w in range(N_WHEELS):
@@ -591,7 +600,7 @@ def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, di
         kin[W_RAIL_Z] = inputs[r + RAIL_Z]
         kin[W_RAIL_VY] = mirror * inputs[r + RAIL_VY]
         kin[W_RAIL_VZ] = inputs[r + RAIL_VZ]
-        wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag[w], wheel_out, state[w], h, advance)
+        wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag[w], wheel_out, state[w], h, mode)
         extra[w, 0] = wheel_out[O_KT]
         extra[w, 1] = wheel_out[O_RATE]
         f = CONTACT_OUT_FORCES + CONTACT_FORCE_STRIDE * w

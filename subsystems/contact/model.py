@@ -99,21 +99,24 @@ class Evaluator:
         self.extra = np.zeros((kernels.N_WHEELS, 2))
         self._args = (model.kernel_params, *model.table_args)
 
-    def step(self, inputs: np.ndarray, outputs: np.ndarray, h: float = 0.0, advance: bool = False) -> np.ndarray:
-        """The outputs for ``inputs``; ``advance``: a doStep of ``h`` s, which moves the tangential
-        states on (the transient model's); otherwise they are only read."""
+    def step(self, inputs: np.ndarray, outputs: np.ndarray, h: float = 0.0,
+             mode: int = kernels.STATE_READ) -> np.ndarray:
+        """The outputs for ``inputs``; ``mode`` (kernels.STATE_*): what happens to the transient
+        model's tangential states: read (default), advanced over ``h`` s (a doStep), or set to
+        steady rolling (initialisation)."""
         kernels.contact_step(inputs, outputs, *self._args, self.kin, self.work, self.kalker, self.diag,
-                             self.wheel_out, self.state, h, advance, self.extra)
+                             self.wheel_out, self.state, h, mode, self.extra)
         return outputs
 
     def wheel(self, speed=0.0, y=0.0, z=0.0, roll=0.0, yaw=0.0, vy=0.0, vz=0.0, vroll=0.0, vyaw=0.0,
               rail_y=0.0, rail_z=0.0, rail_vy=0.0, rail_vz=0.0, state=None, h=0.0,
-              advance=False) -> tuple[np.ndarray, np.ndarray]:
+              advance=False, steady=False) -> tuple[np.ndarray, np.ndarray]:
         """One left wheel: (outputs Fx, Fy, Fz, N, uplift, dy, flange, k_t, rate; per-slot
         diagnostics). ``state`` (N_SLOTS, N_STATE): its tangential state (default: at rest)."""
         out = np.zeros(kernels.N_WHEEL_OUT)
         diag = np.zeros((kernels.N_SLOTS, kernels.N_DIAG))
         kin = wheel_inputs(speed, y, z, roll, yaw, vy, vz, vroll, vyaw, rail_y, rail_z, rail_vy, rail_vz)
         state = np.zeros((kernels.N_SLOTS, kernels.N_STATE)) if state is None else state
-        kernels.wheel_contact(kin, *self._args, self.work, self.kalker, diag, out, state, h, advance)
+        mode = kernels.STATE_ADVANCE if advance else kernels.STATE_STEADY if steady else kernels.STATE_READ
+        kernels.wheel_contact(kin, *self._args, self.work, self.kalker, diag, out, state, h, mode)
         return out, diag
