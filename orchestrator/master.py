@@ -250,7 +250,7 @@ class Master:
         history = HistoryRecorder(sys_.names, n_steps, max(1, int(round(self.config.output_interval / self.h))))
         criteria = CriteriaRecorder(sys_, self.static_loads, self.config.criteria)
         watch = [DivergenceGuard(sys_, DISPLACEMENT_BOUND), criteria, history, *observers]
-        if stop_at_derailment:
+        if stop_at_derailment or self.config.stop_at == "derailment":
             watch.append(StopAtDerailment(criteria))
         leave_x = self._bridge_end()
         if leave_x is not None and self._stop_time is None:

@@ -297,3 +297,17 @@ def test_settle_time_delays_the_record():
     fake.config.settle_time = 0.0
     ay, _ = Master.ground_series(fake, 4)
     np.testing.assert_allclose(ay, [1.0, 1.5, 2.0, 2.5, 3.0])
+
+
+def test_stop_at_is_a_strict_scenario_key(tmp_path, built_fmus):
+    from orchestrator.config import ConfigError, load_config
+
+    units = "".join(f"[units.{role}]\nfmu = '{built_fmus[name]}'\n" for role, name in
+                    (("vehicle", "vehicle"), ("track_bridge", "track_bridge_ground"), ("contact", "contact")))
+    base = "[simulation]\nstop_at = {}\n" + units.replace("{", "{{").replace("}", "}}") + "[ground_motion]\nsource = 'none'\n"
+    path = tmp_path / "s.toml"
+    path.write_text(base.format('"derailment"'))
+    assert load_config(path).stop_at == "derailment"
+    path.write_text(base.format('"later"'))
+    with pytest.raises(ConfigError, match=r"\[simulation\].*stop_at.*derailment"):
+        load_config(path)

@@ -270,3 +270,28 @@ def test_inspect_shows_the_fmu_and_checks_its_interface(tmp_path, built_fmus):
     assert "ws1.deck_az_abs" in ok.stdout and "Interface check (role track_bridge): honours the contract" in ok.stdout
     missing = _cli("inspect", str(tmp_path / "none.fmu"), cwd=tmp_path)
     assert missing.returncode == 2 and "FMU not found" in missing.stderr
+
+
+def test_stop_at_derailment_ends_the_run_at_the_verdict(tmp_path, built_fmus):
+    """[simulation] stop_at = "derailment" (what campaigns use): the run ends at the step where
+    the verdict criterion is first exceeded; the verdict and its time are those of the full run
+    (Table 5 case 3 on plain track derails by uplift at about 0.29 s)."""
+    ground = 'source = "sine"\n[ground_motion.sine]\ncase = 3'
+    full = Master(load_config(scenario(tmp_path, built_fmus, ground=ground, simulation="stop_time = 0.6",
+                                       name="full.toml")))
+    try:
+        _, rec_full, info_full = full.run(progress=False)
+    finally:
+        full.close()
+    early = Master(load_config(scenario(tmp_path, built_fmus, ground=ground, name="early.toml",
+                                        simulation='stop_time = 0.6\nstop_at = "derailment"')))
+    try:
+        _, rec, info = early.run(progress=False)
+    finally:
+        early.close()
+    v, v_full = rec.verdict(), rec_full.verdict()
+    assert v_full.derailed and info_full["steps"] == 6000
+    assert (v.derailed, v.criterion, v.wheel, v.time) == (True, v_full.criterion, v_full.wheel, v_full.time)
+    assert info["status"] == "completed" and "stopped at the derailment" in info["message"]
+    assert info["end_time_s"] == pytest.approx(v.time, abs=1e-12)
+    np.testing.assert_array_equal(rec.pda_before, rec_full.pda_before)   # DID is taken up to there
