@@ -84,6 +84,25 @@ def main() -> None:
 
 
     tangential_models(config)
+    transports(config)
+
+
+def transports(config, repeats: int = 3) -> None:
+    """Cost per coupled step through FMI (fmpy) and in-process (the same slave classes called
+    directly; bitwise the same results, tests/test_transport.py), interleaved, best of ``repeats``."""
+    best = {"fmi": float("inf"), "in-process": float("inf")}
+    for _ in range(repeats):
+        for transport in best:
+            master = Master(dataclasses.replace(config, transport=transport), stop_time=N * config.step)
+            try:
+                _, _, info = master.run(progress=False)
+            finally:
+                master.close()
+            best[transport] = min(best[transport], info["us_per_step"])
+    print(f"transport, us per coupled step (best of {repeats}, {N} steps):")
+    for transport, us in best.items():
+        print(f"  {transport:10s} {us:7.1f} us")
+    print(f"  FMI / in-process: {best['fmi'] / best['in-process']:.2f}")
 
 
 def _with(config, speed: float, model: float):

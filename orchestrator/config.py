@@ -45,6 +45,9 @@ SIMULATION = {
                      "or the record ends, whichever comes first"),
     "output_interval": _real(0.005, positive=True, doc="sampling interval of the time histories, s"),
     "settle_time": _real(0.0, nonnegative=True, doc="time run before the record starts (no ground motion), s"),
+    "transport": Key((str,), "fmi", choices=("fmi", "in-process"),
+                     doc="in-process: run units built by this package from its current sources as their slave "
+                         "classes in this process (same numbers, faster); others stay on FMI"),
     "stop_at": Key((str,), "end", choices=("end", "derailment"),
                    doc="derailment: end the run at the first exceedance of a verdict criterion (campaigns)"),
 }
@@ -201,6 +204,7 @@ class CosimConfig:
     plots: bool
     raw: dict = field(repr=False, default_factory=dict)
     stop_at: str = "end"     # "derailment": stop at the first exceedance of a verdict criterion
+    transport: str = "fmi"   # "in-process": our own units called in this process (orchestrator/transport.py)
 
 
 def _path(base: Path, value: str, where: str, must_exist: bool = True) -> Path:
@@ -355,7 +359,7 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
     out = check_table(raw.get("output", {}), OUTPUT, f"{where} [output]")
     return CosimConfig(path=path, step=float(sim["step"]), stop_time=None if stop is None else float(stop),
                        output_interval=float(sim["output_interval"]), settle_time=float(sim["settle_time"]),
-                       stop_at=sim["stop_at"], units=units, ground_motion=ground, criteria=criteria,
+                       stop_at=sim["stop_at"], transport=sim["transport"], units=units, ground_motion=ground, criteria=criteria,
                        output_directory=_path(base, out["directory"], f"{where} [output].directory", must_exist=False),
                        plots=out["plots"],
                        raw=raw)

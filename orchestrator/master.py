@@ -116,7 +116,11 @@ class Master:
         self.ground = ground if ground is not None else from_config(config.ground_motion)
         self._stop_time = stop_time if stop_time is not None else config.stop_time
         self._duration()  # 'auto' without a record, or a record shorter than a step: refused before any FMU loads
-        self.system = System(config.units) if unit_factory is None else System(config.units, unit_factory)
+        if unit_factory is None:
+            from orchestrator.transport import unit_factory as transport_factory
+
+            unit_factory = transport_factory(config.transport)
+        self.system = System(config.units, unit_factory)
         try:
             _check_overrides(self.system, config)
             self._initialise()

@@ -148,5 +148,6 @@ class System:
             out[role] = {"path": str(Path(u.path).resolve()), "guid": u.model_description.guid,
                          "model": u.model_description.modelName, "design": Path(u.path).stem,
                          "description": u.model_description.description,
+                         "transport": getattr(u, "transport", "fmi"),
                          "design_figures": u.get_dict(design_vars) if design_vars else {}}
         return out

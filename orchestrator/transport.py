@@ -1,0 +1,61 @@
+"""How the master reaches each unit: through FMI (fmpy; the reference and the default) or, for an
+FMU built from this package's current sources, by calling the same slave class in this process.
+
+The in-process path skips the FMI C layer and fmpy's ctypes calls; the slave class, its
+resources and therefore every number are the FMU's own (tests/test_transport.py checks that a
+run gives the same values bitwise). A foreign FMU, or one built from other sources than those
+installed, always runs through FMI: the summary says which transport each unit used and why.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import zipfile
+from pathlib import Path
+
+from orchestrator.build import BUILD_INFO, known_units, source_hash
+from orchestrator.fmi import FmuUnit
+
+TRANSPORTS = ("fmi", "in-process")
+
+
+@functools.lru_cache(maxsize=64)
+def _current_hashes() -> dict[str, str]:
+    return {u.name: source_hash(u) for u in known_units()}
+
+
+def in_process_problem(path: Path | str) -> str | None:
+    """Why the FMU at ``path`` cannot run in-process (None: it can): it was not built by this
+    package, or not from the sources installed now."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            info = json.loads(zf.read(BUILD_INFO))
+    except (OSError, KeyError, zipfile.BadZipFile, json.JSONDecodeError):
+        return "not built by quakerail"
+    current = _current_hashes().get(str(info.get("unit")))
+    if current is None:
+        return f"unit {info.get('unit')!r} is not one this package builds"
+    if current != info.get("source_hash"):
+        return "built from other sources than those installed (rebuild with `orchestrator build`)"
+    return None
+
+
+def unit_factory(transport: str):
+    """A System unit factory for ``transport`` ("fmi" or "in-process"); each unit it makes has a
+    ``transport`` attribute saying how it runs (and, if in-process was asked for but not used, why)."""
+    if transport not in TRANSPORTS:
+        raise ValueError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
+
+    def make(path, instance_name=None):
+        why = in_process_problem(path) if transport == "in-process" else None
+        if transport == "in-process" and why is None:
+            from orchestrator.inprocess import InProcessUnit
+
+            unit = InProcessUnit(path, instance_name=instance_name)
+            unit.transport = "in-process"
+        else:
+            unit = FmuUnit(path, instance_name=instance_name)
+            unit.transport = "fmi" if why is None else f"fmi ({why})"
+        return unit
+
+    return make

@@ -1,0 +1,95 @@
+"""The in-process transport ([simulation] transport = "in-process") against the FMI path, the
+reference: the same scenario gives the same numbers bitwise, every recorded variable at every
+step and the summary; a foreign or stale FMU still runs through FMI and the summary says so."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator.build import BUILD_INFO
+from orchestrator.config import load_config
+from orchestrator.master import Master
+from orchestrator.summary import summarise
+from orchestrator.transport import in_process_problem
+
+REPO = Path(__file__).resolve().parent.parent
+#: summary entries that may differ between transports: timing, and how the units were reached
+DIFFERENT = {"run", "fmus", "configuration"}
+
+
+def run(cfg, transport):
+    master = Master(dataclasses.replace(cfg, transport=transport))
+    try:
+        history, recorder, info = master.run(progress=False)
+        summary = summarise(master, history, recorder, info)
+    finally:
+        master.close()
+    return history.data(), summary
+
+
+def assert_same(cfg):
+    (h_fmi, s_fmi), (h_in, s_in) = run(cfg, "fmi"), run(cfg, "in-process")
+    assert {u["transport"] for u in s_fmi["fmus"].values()} == {"fmi"}
+    assert {u["transport"] for u in s_in["fmus"].values()} == {"in-process"}
+    np.testing.assert_array_equal(h_fmi, h_in)
+    assert {k: v for k, v in s_fmi.items() if k not in DIFFERENT} == {k: v for k, v in s_in.items() if k not in DIFFERENT}
+    assert s_fmi["run"]["steps"] == s_in["run"]["steps"] and np.max(np.abs(h_fmi)) > 0
+    return s_fmi
+
+
+def test_sine_case_on_plain_track_is_bitwise_the_same(built_fmus):
+    cfg = load_config(REPO / "cosim.toml")
+    units = dict(cfg.units)
+    units["track_bridge"] = dataclasses.replace(units["track_bridge"], fmu=built_fmus["track_bridge_ground"])
+    from orchestrator.config import GroundMotionConfig
+
+    gm = dataclasses.replace(cfg.ground_motion, source="sine", components="L", pga_lateral_g=None,
+                             sine={**cfg.ground_motion.sine, "case": 3})
+    assert isinstance(gm, GroundMotionConfig)
+    summary = assert_same(dataclasses.replace(cfg, units=units, ground_motion=gm, stop_time=0.5, output_interval=1e-4))
+    assert summary["max_uplift_m"] > 1e-3   # case 3 lifts the wheels: contact, separation, landing
+
+
+@pytest.mark.slow
+def test_earthquake_on_the_papers_bridge_is_bitwise_the_same():
+    """The default scenario (paper's bridge, synthetic record, both components), its first 3 s."""
+    assert_same(dataclasses.replace(load_config(REPO / "cosim.toml"), stop_time=3.0, output_interval=1e-3))
+
+
+def _copy(src: Path, dest: Path, info=None) -> Path:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename == BUILD_INFO:
+                if info is None:
+                    continue
+                zout.writestr(item, json.dumps(info))
+            else:
+                zout.writestr(item, zin.read(item.filename))
+    return dest
+
+
+def test_foreign_or_stale_fmus_stay_on_fmi(built_fmus, tmp_path):
+    assert in_process_problem(built_fmus["contact"]) is None
+    foreign = _copy(built_fmus["contact"], tmp_path / "foreign.fmu")
+    assert in_process_problem(foreign) == "not built by quakerail"
+    with zipfile.ZipFile(built_fmus["contact"]) as zf:
+        info = json.loads(zf.read(BUILD_INFO))
+    stale = _copy(built_fmus["contact"], tmp_path / "stale.fmu", {**info, "source_hash": "0" * 64})
+    assert "other sources" in in_process_problem(stale)
+    cfg = load_config(REPO / "cosim.toml")
+    units = dict(cfg.units)
+    units["contact"] = dataclasses.replace(units["contact"], fmu=foreign)
+    units["track_bridge"] = dataclasses.replace(units["track_bridge"], fmu=built_fmus["track_bridge_ground"])
+    master = Master(dataclasses.replace(cfg, units=units, transport="in-process", stop_time=1e-3))
+    try:
+        master.run(progress=False)
+        described = master.system.describe()
+    finally:
+        master.close()
+    assert described["contact"]["transport"] == "fmi (not built by quakerail)"
+    assert described["vehicle"]["transport"] == "in-process"
