@@ -11,6 +11,7 @@ attributes instead (``get_real = fmu.get_real``).
 """
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -209,3 +210,47 @@ def first_nonfinite(values: Sequence[float], names: Sequence[str]) -> str | None
 
 def replace_start(variables: Sequence[FmuVariable], starts: dict[str, float]) -> list[FmuVariable]:
     return [dataclasses.replace(v, start=starts[v.name]) if v.name in starts else v for v in variables]
+
+
+# -- pythonfmu 0.7's double release on a Python exception ------------------------------------
+#: Python methods that pythonfmu's C++ wrapper calls on a slave (PySlaveInstance.cpp).
+ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step", "terminate",
+                "reset", "set_real", "get_real", "set_integer", "get_integer", "set_boolean", "get_boolean",
+                "set_string", "get_string")
+#: References taken for pythonfmu per exception (see survives_exceptions): instance, class, log queue.
+PINS = (2, 2, 2)
+
+
+def survives_exceptions(cls):
+    """Class decorator for a pythonfmu slave: keeps pythonfmu 0.7 from freeing live objects.
+
+    When a slave method raises, pythonfmu's C++ wrapper (PySlaveInstance::handle_py_exception)
+    releases its references to the slave class, the instance and its log queue, reports
+    fmi2Fatal, and releases them again when the instance is freed (cleanPyObject does not clear
+    the pointers). Measured through fmpy on all three units (tests/test_pythonfmu_exceptions.py):
+    against a normal life, a failing instance ends with one reference too few on itself and on
+    its log queue and two too few on its class; the class of the contact unit was freed after
+    four failures and the process aborted ("corrupted double-linked list") or segfaulted at a
+    later garbage collection: the rare crash at exit of issue 10 (the first failure of a class
+    takes one class reference more than later ones). Each exception that leaves an entry point
+    therefore takes PINS references (Py_IncRef, never given back, so that not even the
+    interpreter's shutdown frees them): the failing instance is kept (a few hundred kB per
+    failure); the class and every other instance stay sound."""
+    for name in ENTRY_POINTS:
+        method = cls.__dict__.get(name) or getattr(cls, name, None)
+        if method is None:
+            continue
+
+        def guarded(self, *args, _method=method, **kwargs):
+            try:
+                return _method(self, *args, **kwargs)
+            except BaseException:
+                for obj, count in zip((self, type(self), self.log_queue), PINS):
+                    for _ in range(count):
+                        ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+                raise
+
+        guarded.__name__ = name
+        guarded.__doc__ = method.__doc__
+        setattr(cls, name, guarded)
+    return cls

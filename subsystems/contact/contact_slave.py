@@ -69,6 +69,7 @@ def fmu_variables() -> list[fmu.FmuVariable]:
 VARIABLES = fmu.VariableTable(fmu_variables())
 
 
+@fmu.survives_exceptions  # pythonfmu 0.7 releases objects twice on an exception
 class Contact(Fmi2Slave):
     author = "quakerail"
     description = ("Wheel-rail contact of Jin et al. (2016): profile-based contact search (tread and flange), "

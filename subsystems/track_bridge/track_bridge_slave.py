@@ -114,6 +114,7 @@ def fmu_variables(design: Design, model: TrackBridgeModel) -> list[fmu.FmuVariab
     return inputs + outputs + info + params
 
 
+@fmu.survives_exceptions  # pythonfmu 0.7 releases objects twice on an exception
 class TrackBridge(Fmi2Slave):
     """The track_bridge unit. In initialisation mode it keeps its static state consistent with its
     inputs (FMI 2.0 lets a master set inputs there and read outputs that follow from them): a set

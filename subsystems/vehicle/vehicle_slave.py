@@ -58,6 +58,7 @@ def fmu_variables() -> list[fmu.FmuVariable]:
 VARIABLES = fmu.VariableTable(fmu_variables())
 
 
+@fmu.survives_exceptions  # pythonfmu 0.7 releases objects twice on an exception
 class Vehicle(Fmi2Slave):
     """The vehicle unit. In initialisation mode it keeps its static state consistent with its
     parameters and inputs (FMI 2.0 lets a master set them there and read outputs that follow from
