@@ -84,7 +84,7 @@ def _ida(args: argparse.Namespace) -> int:
         result = run_study(study, progress=not args.quiet)
     except (StudyError, ConfigError) as exc:
         return refuse(str(exc))
-    print((study.output / "table6.md").read_text())
+    print((study.output / ("table6.md" if study.speeds is None else "speeds.md")).read_text())
     print(f"{result.submitted} runs computed; results in {study.output}")
     if result.recomputed:
         n = sum(result.recomputed.values())

@@ -13,12 +13,20 @@ derailment: it stops its search, and the outputs name it as a failed run. Result
 and case: DIG (PGA at derailment), DID (peak deck acceleration beneath the car at derailment)
 and Ir = 1 - DIG(L+V)/DIG(L) (Jin et al. 2016, eq 24); per suite the statistics of the paper's
 Table 6 and Figs. 18-23.
+
+A speed study (``[study] running_speeds``) runs one search per record, case and running speed,
+with the vehicle's ``running_speed`` and ``x0`` overridden per run: by default (``start =
+"centred"``) wheelset 1 passes the middle of the bridge's middle span at the midpoint of the
+record's strong motion (:func:`centred_start`), so that DIG against speed measures speed, not
+the time the car spends on the bridge. It reports DIG per speed (``speeds.csv``, ``speeds.md``,
+``dig_vs_speed.png``) and the usual Table 6 outputs of each speed in ``v<speed>/``.
 """
 from __future__ import annotations
 
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import socket
 import time
@@ -35,6 +43,12 @@ from orchestrator.suite import EMBEDDED_SUITE
 from subsystems.common.params import read_toml
 
 CASES = ("L", "L+V")
+#: running speeds a speed study accepts (m/s): the contact's transient creep covers 0..100 m/s
+SPEED_RANGE = (0.0, 100.0)
+#: start rules of a speed study: 'centred' (:func:`centred_start`) or 'scenario' (the scenario's x0)
+STARTS = ("centred", "scenario")
+#: the strong motion of a record: this fraction of the lateral Arias intensity to that one
+STRONG_MOTION = (0.05, 0.95)
 SUMMARY = "summary.json"
 FINGERPRINT = "fingerprint.json"
 FINGERPRINT_VERSION = 1
@@ -100,6 +114,37 @@ class Study:
     stop_time: float | None
     step: float | None
     did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
+    speeds: tuple[float, ...] | None = None  # running speeds of a speed study (m/s, ascending); None: the scenario's
+    start: str | None = None       # speed studies: 'centred' or 'scenario' (see STARTS)
+
+
+def speed_label(speed: float) -> str:
+    """The folder label of a running speed (m/s), exact: '30', '2.5', or the float's repr when
+    the short form would not read back as the same value."""
+    short = f"{speed:g}"
+    return short if float(short) == speed else repr(float(speed))
+
+
+def check_speeds(value: list, where: str) -> tuple[float, ...]:
+    """``[study].running_speeds``: a non-empty list of distinct finite numbers in SPEED_RANGE (m/s),
+    returned ascending; else a ConfigError naming ``where`` and the element."""
+    lo, hi = SPEED_RANGE
+    if not value:
+        raise ConfigError(f"{where}: empty list; give one running speed or more in m/s (e.g. [0.0, 30.0]), "
+                          "or leave the key out to run at the scenario's speed")
+    speeds: list[float] = []
+    for i, v in enumerate(value):
+        at = f"{where}[{i}]"
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"{at}: expected a speed in m/s (a number), got {v!r}")
+        if not np.isfinite(v):
+            raise ConfigError(f"{at}: must be finite, got {v!r}")
+        if not lo <= v <= hi:
+            raise ConfigError(f"{at}: {v!r} m/s is outside {lo:g}..{hi:g} m/s")
+        if float(v) in speeds:
+            raise ConfigError(f"{at}: {v!r} m/s is given twice (each speed has its own run folders)")
+        speeds.append(float(v))
+    return tuple(sorted(speeds))
 
 
 def check_record_name(name: str, at: str) -> None:
@@ -148,7 +193,17 @@ def load_study(path: Path | str) -> Study:
         "stop_time": _k((float, int), None, positive=True, doc="cut every run at this time (s)"),
         "step": _k((float, int), None, positive=True, doc="override the scenario's step (s)"),
         "did": _k((str,), "beneath_car", choices=tuple(DID_READINGS), doc="reading of DID (README)"),
+        "running_speeds": _k((list,), None, doc="speed study: running speeds in m/s, 0..100"),
+        "start": _k((str,), None, choices=STARTS, doc="speed study: x0 per record and speed ('centred') or the "
+                    "scenario's ('scenario')"),
     }, f"{where} [study]")
+    speeds = None
+    if st["running_speeds"] is not None:
+        speeds = check_speeds(st["running_speeds"], f"{where} [study].running_speeds")
+    elif st["start"] is not None:
+        raise ConfigError(f"{where} [study].start: applies to a speed study only; give [study].running_speeds "
+                          "too, or leave start out")
+    start = None if speeds is None else (st["start"] or "centred")
     bad = [c for c in st["cases"] if c not in CASES]
     if bad or not st["cases"]:
         raise ConfigError(f"{where} [study].cases: {bad or 'empty'}; allowed: {', '.join(CASES)}")
@@ -211,7 +266,7 @@ def load_study(path: Path | str) -> Study:
     load_config(scenario)  # the base scenario must be valid too, before any run
     return Study(path, scenario, tuple(st["cases"]), st["criterion"], (base / st["output"]).resolve(),
                  tuple(records), se, ex["workers"] or (os.cpu_count() or 1), ex["scheduler"] or None,
-                 st["stop_time"], st["step"], st["did"])
+                 st["stop_time"], st["step"], st["did"], speeds, start)
 
 
 # -- fingerprints: what a stored run depends on ---------------------------------------------
@@ -248,7 +303,8 @@ def source_hash(roots: list[Path] | None = None) -> str:
 #: component of a fingerprint -> what a difference in it means
 CHANGES = {"version": "fingerprint format changed", "scenario": "scenario changed", "fmus": "FMUs changed",
            "code": "code changed", "step": "step changed", "stop_time": "stop time changed",
-           "record": "record file changed", "criterion": "criterion changed (it ends DID)"}
+           "record": "record file changed", "criterion": "criterion changed (it ends DID)",
+           "vehicle": "running speed or start position changed"}
 
 
 @dataclass(frozen=True)
@@ -256,8 +312,13 @@ class StudyFingerprint:
     common: dict       # scenario, FMU GUIDs, code, step, stop time: shared by every run
     records: dict      # record name -> what its runs read of it
 
-    def run(self, record: str) -> dict:
-        return {**self.common, "record": self.records[record]}
+    def run(self, record: str, overrides: dict | None = None) -> dict:
+        """The fingerprint of one run of ``record``; ``overrides`` (a speed study's vehicle
+        parameters of the run: running_speed in m/s, x0 in m) are part of it when given."""
+        fp = {**self.common, "record": self.records[record]}
+        if overrides:
+            fp["vehicle"] = dict(overrides)
+        return fp
 
 
 def study_fingerprint(study: Study) -> StudyFingerprint:
@@ -383,6 +444,9 @@ class RunTask:
     did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
     fingerprint: dict | None = None  # of this run; stored beside its summary (None: not checked)
     criterion: str = "uplift"        # the study's criterion: the runs' verdict (and DID's end)
+    #: vehicle parameter overrides of this run, (name, value) pairs: a speed study's running_speed
+    #: (m/s) and x0 (m); () for a study at the scenario's own speed and start
+    overrides: tuple[tuple[str, float], ...] = ()
 
 
 def intensity_label(pga: float) -> str:
@@ -392,9 +456,13 @@ def intensity_label(pga: float) -> str:
     return f"{pga:.4f}" if round(pga, 4) == pga else repr(float(pga))
 
 
-def run_directory(study: Study, record: str, case: str, pga: float) -> Path:
+def run_directory(study: Study, record: str, case: str, pga: float, speed: float | None = None) -> Path:
+    """``runs/<record>/<case>/pga_<intensity>``, or in a speed study ``runs/<record>/<case>/v<speed>/pga_...``."""
     runs = study.output / "runs"
-    path = runs / record / case.replace("+", "") / f"pga_{intensity_label(pga)}"
+    folder = runs / record / case.replace("+", "")
+    if speed is not None:
+        folder = folder / f"v{speed_label(speed)}"
+    path = folder / f"pga_{intensity_label(pga)}"
     if runs.resolve() not in path.resolve().parents:  # names are checked at load; never leave the study
         raise StudyError(f"{path}: the run folder of record {record!r} would lie outside {runs}")
     return path
@@ -426,6 +494,21 @@ def failed(message: str) -> dict:
     return {"status": "failed", "message": message}
 
 
+def with_vehicle_parameters(config, overrides: dict[str, float]):
+    """``config`` with the vehicle's parameters overridden (a speed study's running_speed, x0), in
+    the units and in the raw scenario that the run's summary.json shows, so that it tells the
+    parameters the run used."""
+    import copy
+
+    vehicle = config.units["vehicle"]
+    units = {**config.units, "vehicle": dataclasses.replace(
+        vehicle, parameters={**vehicle.parameters, **{k: float(v) for k, v in overrides.items()}})}
+    raw = copy.deepcopy(config.raw)
+    table = raw.setdefault("units", {}).setdefault("vehicle", {}).setdefault("parameters", {})
+    table.update({k: float(v) for k, v in overrides.items()})
+    return dataclasses.replace(config, units=units, raw=raw)
+
+
 def simulate(task: RunTask) -> dict:
     """One IDA run: the base scenario under the record scaled to ``pga_g``, in its own directory.
 
@@ -444,6 +527,8 @@ def simulate(task: RunTask) -> dict:
         config = dataclasses.replace(config, criteria=dataclasses.replace(config.criteria, verdict=(task.criterion,)))
         if task.step is not None:
             config = dataclasses.replace(config, step=task.step)
+        if task.overrides:
+            config = with_vehicle_parameters(config, dict(task.overrides))
         gm = task.record.ground_motion().scaled_to(task.pga_g)
         if task.case == "L":
             gm = gm.lateral_only()
@@ -459,20 +544,178 @@ def simulate(task: RunTask) -> dict:
     return {k: v for k, v in summary.items() if k in KEEP}
 
 
+# -- speed studies: where the car starts -----------------------------------------------------
+def strong_motion_window(gm: GroundMotion, lower: float = STRONG_MOTION[0],
+                         upper: float = STRONG_MOTION[1]) -> tuple[float, float]:
+    """The record's strong motion: the times (s from the record's start) at which the lateral
+    component's Arias intensity I(t) = pi / (2 g) int_0^t a_y^2 dt reaches ``lower`` and ``upper``
+    of its total (5 % and 95 %: Trifunac & Brady 1975's significant duration). The fractions do
+    not change when the record is scaled, so the window of the record as a run uses it (scaled to
+    any PGA, with or without its vertical component) is this one. I(t) is integrated with the
+    trapezoidal rule and read by linear interpolation between samples. Raises ValueError for a
+    record whose lateral component is zero."""
+    a = np.asarray(gm.lateral, dtype=float)
+    cumulative = np.concatenate(([0.0], np.cumsum(0.5 * (a[1:] ** 2 + a[:-1] ** 2) * gm.dt)))
+    total = float(cumulative[-1]) if cumulative.size else 0.0
+    if not total > 0.0:
+        raise ValueError(f"record {gm.name!r}: the lateral component is zero, so it has no strong motion")
+
+    def time_at(fraction: float) -> float:
+        target = fraction * total
+        k = int(np.searchsorted(cumulative, target, side="left"))  # first sample at or above the target
+        if k == 0:
+            return 0.0
+        below, above = cumulative[k - 1], cumulative[k]
+        return float(((k - 1) + (target - below) / (above - below)) * gm.dt)
+
+    return time_at(lower), time_at(upper)
+
+
+def centred_start(t_c: float, speed: float, n_spans: int, span: float, x0_scenario: float) -> float:
+    """Start position x0 of wheelset 1 (m along the line, 0 at the first abutment) of the start
+    rule 'centred': wheelset 1 passes x_c = (ceil(n_spans / 2) - 0.5) span, the middle of the
+    bridge's middle span, at time t_c (s of simulation time: the midpoint of the record's strong
+    motion, after any settle time), running at ``speed`` (m/s): x0 = x_c - speed t_c, but never
+    before the scenario's x0 (the car then enters where the scenario puts it, and at high speed
+    may leave the bridge before the strong motion ends: :func:`on_bridge_through` tells). At
+    speed 0 the car stands with wheelset 1 at x_c. Plain track (``n_spans`` 0): the scenario's x0.
+
+    Example: the paper's bridge (30 spans of 32 m: x_c = 14.5 x 32 = 464 m), t_c = 10 s: 464 m at
+    0 m/s, 164 m at 30 m/s, and at 97 m/s 464 - 970 < 20.5 m, so the scenario's 20.5 m."""
+    if n_spans <= 0 or span <= 0.0:
+        return float(x0_scenario)
+    x_c = (math.ceil(n_spans / 2) - 0.5) * span
+    return float(max(x_c - speed * t_c, x0_scenario))
+
+
+def on_bridge_through(x0: float, speed: float, window: tuple[float, float], bridge_length: float,
+                      car_length: float) -> bool | None:
+    """Whether the whole car, wheelsets 1 (at x0 + speed t, m) to 4 (``car_length`` m behind it),
+    is on the bridge (0 to ``bridge_length`` m) from the start to the end of the strong-motion
+    ``window`` (s of simulation time); None on plain track (``bridge_length`` 0)."""
+    if bridge_length <= 0.0:
+        return None
+    start, end = window
+    return bool(x0 - car_length + speed * start >= 0.0 and x0 + speed * end <= bridge_length)
+
+
+@dataclass(frozen=True)
+class Line:
+    """What the start rule reads of the scenario: the bridge, the car and the scenario's start."""
+    n_spans: int           # spans of the bridge (0: plain track)
+    span: float            # span length, m
+    car_length: float      # wheelset 1 to wheelset 4, m (0 if the vehicle FMU does not publish its geometry)
+    x0: float              # the scenario's x0 of wheelset 1, m
+    settle_time: float     # s before the record starts
+
+    @property
+    def bridge_length(self) -> float:
+        return self.n_spans * self.span
+
+
+@dataclass(frozen=True)
+class StartPlan:
+    """Running speed and start of the runs of one record at one speed of a speed study."""
+    record: str
+    speed: float                    # m/s
+    x0: float                       # m, wheelset 1 at t = 0
+    window: tuple[float, float]     # strong motion, s of simulation time (settle time included)
+    on_bridge: bool | None          # the whole car on the bridge through the window (None: plain track)
+    held: bool = False              # 'centred' would start before the scenario's x0: held there
+
+    @property
+    def overrides(self) -> dict[str, float]:
+        """The vehicle parameters of the plan's runs."""
+        return {"running_speed": self.speed, "x0": self.x0}
+
+
+def scenario_line(study: Study) -> Line:
+    """The bridge (the track_bridge FMU's published design.n_spans and design.span, read from one
+    instance on the client: about a second for the paper's bridge), the car's length and the
+    scenario's x0 (its override, else the vehicle FMU's default; running_speed must be a
+    parameter too). A FMU that cannot be read is a StudyError naming it."""
+    from fmpy import read_model_description
+
+    from orchestrator.fmi import FmuUnit
+
+    config = load_config(study.scenario)
+    vehicle = config.units["vehicle"]
+    try:
+        starts = {v.name: v.start for v in read_model_description(str(vehicle.fmu)).modelVariables
+                  if v.causality == "parameter"}
+    except Exception as exc:  # noqa: BLE001 - a bad FMU is a named input error
+        raise StudyError(f"{vehicle.fmu}: cannot read the FMU's modelDescription ({exc})") from None
+
+    def parameter(name: str) -> float | None:
+        if name in vehicle.parameters:
+            return float(vehicle.parameters[name])
+        return None if starts.get(name) is None else float(starts[name])
+
+    for name in ("running_speed", "x0"):
+        if name not in starts:
+            raise StudyError(f"{vehicle.fmu}: a speed study sets the vehicle parameter {name!r}, which this FMU "
+                             "does not have")
+    half_truck, half_base = parameter("half_truck_distance"), parameter("half_wheelbase")
+    car_length = 0.0 if half_truck is None or half_base is None else 2.0 * (half_truck + half_base)
+    tb = config.units["track_bridge"]
+    try:
+        with FmuUnit(tb.fmu) as unit:
+            names = ("design.n_spans", "design.span")
+            design = unit.get_dict(names) if all(n in unit.variables for n in names) else dict.fromkeys(names, 0.0)
+    except Exception as exc:  # noqa: BLE001 - FmuError, OSError ...: named
+        raise StudyError(f"{tb.fmu}: cannot read the bridge design (design.n_spans, design.span): {exc}") from None
+    return Line(int(round(design["design.n_spans"])), float(design["design.span"]), car_length, parameter("x0"),
+                config.settle_time)
+
+
+def start_plans(study: Study, line: Line) -> dict[tuple[str, float], StartPlan]:
+    """(record, speed) -> StartPlan of a speed study: x0 by the study's start rule, the strong-motion
+    window of the record, and whether the car is on the bridge through it."""
+    plans = {}
+    for rec in study.records:
+        try:
+            t5, t95 = strong_motion_window(rec.ground_motion())
+        except ValueError as exc:
+            raise ConfigError(f"{study.path} [records] {rec.name}: {exc}") from None
+        window = (line.settle_time + t5, line.settle_time + t95)
+        t_c = 0.5 * (window[0] + window[1])
+        for v in study.speeds or ():
+            x0, held = line.x0, False
+            if study.start == "centred":
+                x0 = centred_start(t_c, v, line.n_spans, line.span, line.x0)
+                unheld = centred_start(t_c, v, line.n_spans, line.span, -math.inf)  # x_c - V t_c
+                held = line.n_spans > 0 and unheld < line.x0
+            plans[(rec.name, v)] = StartPlan(rec.name, v, x0, window,
+                                             on_bridge_through(x0, v, window, line.bridge_length, line.car_length),
+                                             held)
+    return plans
+
+
 # -- the study ------------------------------------------------------------------------------
 @dataclass
 class StudyResult:
+    """A study's searches and runs. Keys: (record, case) of a search and (record, case,
+    intensity) of a run; in a speed study (record, case, speed) and (record, case, speed,
+    intensity), with the start plan of each (record, speed) in ``plans``."""
     study: Study
-    searches: dict[tuple[str, str], HuntFill]
-    runs: dict[tuple[str, str, float], dict] = field(default_factory=dict)
+    searches: dict[tuple, HuntFill]
+    runs: dict[tuple, dict] = field(default_factory=dict)
     submitted: int = 0
     recomputed: dict[str, int] = field(default_factory=dict)       # why -> runs recomputed
     corrupt: list[tuple[Path, str]] = field(default_factory=list)  # (run folder, why), recomputed
+    plans: dict[tuple[str, float], StartPlan] = field(default_factory=dict)
+    line: Line | None = None                                       # speed studies: the bridge and car
 
     @property
     def failed(self) -> list[tuple[str, str, float, str]]:
-        """(record, case, intensity, why) of every search stopped by a failed run."""
-        return [(k[0], k[1], s.failure[0], s.failure[1]) for k, s in self.searches.items() if s.failure]
+        """(record, case, intensity, why) of every search stopped by a failed run; in a speed study
+        the case names the speed too ('L at 30 m/s')."""
+        return [(k[0], case_label(k), s.failure[0], s.failure[1]) for k, s in self.searches.items() if s.failure]
+
+
+def case_label(key: tuple) -> str:
+    """The case of a search key, with its speed in a speed study: 'L', or 'L at 30 m/s'."""
+    return key[1] if len(key) < 3 else f"{key[1]} at {speed_label(key[2])} m/s"
 
 
 #: messages of a 'diverged' run that mean the physics blew up: the master's bound and finiteness
@@ -625,13 +868,17 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
     lock.acquire()
     try:
         fingerprint = study_fingerprint(study)
+        line = plans = None
+        if study.speeds is not None:
+            line = scenario_line(study)
+            plans = start_plans(study, line)
         own_client = client is None
         own_cluster = None
         if own_client:
             client, own_cluster = make_client(study)
         lock.keep_folder()
         try:
-            result = _drive(study, client, fingerprint, progress, on_result, as_completed)
+            result = _drive(study, client, fingerprint, progress, on_result, as_completed, plans, line)
         finally:
             if own_client:
                 client.close()
@@ -643,8 +890,17 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
     return result
 
 
-def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, on_result, as_completed):
-    result = StudyResult(study, {(r.name, c): HuntFill(**study.search) for r in study.records for c in study.cases})
+def search_keys(study: Study) -> list[tuple]:
+    """(record, case) of every search, or (record, case, speed) in a speed study."""
+    if study.speeds is None:
+        return [(r.name, c) for r in study.records for c in study.cases]
+    return [(r.name, c, v) for r in study.records for c in study.cases for v in study.speeds]
+
+
+def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, on_result, as_completed,
+           plans: dict | None = None, line: Line | None = None):
+    result = StudyResult(study, {k: HuntFill(**study.search) for k in search_keys(study)}, plans=plans or {},
+                         line=line)
     records = {r.name: r for r in study.records}
     bar = None
     if progress:
@@ -655,9 +911,11 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
 
     def launch(key):
         search = result.searches[key]
+        speed = key[2] if len(key) > 2 else None
+        overrides = result.plans[(key[0], speed)].overrides if speed is not None else {}
         while (im := search.next_intensity()) is not None:
-            directory = run_directory(study, key[0], key[1], im)
-            expected = fingerprint.run(key[0])
+            directory = run_directory(study, key[0], key[1], im, speed)
+            expected = fingerprint.run(key[0], overrides)
             stored = stored_run(directory, expected)
             if stored.state == "ok":  # resume: no task for a finished run
                 finish(key, im, {k: v for k, v in stored.summary.items() if k in KEEP})
@@ -667,8 +925,9 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
             elif stored.state == "stale":
                 result.recomputed[stored.why] = result.recomputed.get(stored.why, 0) + 1
             task = RunTask(study.scenario, records[key[0]], key[1], im, directory, study.stop_time, study.step,
-                           study.did, expected, study.criterion)
-            future = client.submit(simulate, task, key=f"ida-{key[0]}-{key[1]}-{intensity_label(im)}", retries=3,
+                           study.did, expected, study.criterion, tuple(overrides.items()))
+            label = key[1] if speed is None else f"{key[1]}-v{speed_label(speed)}"
+            future = client.submit(simulate, task, key=f"ida-{key[0]}-{label}-{intensity_label(im)}", retries=3,
                                    pure=False)
             pending[future] = (key, im)
             result.submitted += 1
@@ -676,7 +935,7 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
         return None
 
     def finish(key, im, summary):
-        result.runs[(key[0], key[1], im)] = summary
+        result.runs[(*key, im)] = summary
         verdict = outcome(summary, study.criterion)
         if verdict == "failed":
             result.searches[key].fail(im, str(summary.get("message") or summary.get("status")))
@@ -850,9 +1109,14 @@ def statistics(rows: list[dict]) -> dict:
     return out
 
 
-def write_study_results(result: StudyResult) -> None:
+def write_study_results(result: StudyResult, title: str | None = None) -> None:
+    """The study's outputs (README): Table 6, statistics, runs and plots; a speed study's in
+    :func:`write_speed_results`. ``title``: a first line of table6.md (a speed's folder)."""
     import csv
 
+    if result.study.speeds is not None:
+        write_speed_results(result)
+        return
     out = result.study.output
     out.mkdir(parents=True, exist_ok=True)
     rows = table(result)
@@ -863,7 +1127,8 @@ def write_study_results(result: StudyResult) -> None:
         writer.writerows(rows)
     stats_ = statistics(rows)
     (out / "statistics.json").write_text(json.dumps(stats_, indent=2) + "\n")
-    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines = [] if title is None else [title, ""]
+    lines += ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     for r in rows:
         lines.append("| " + " | ".join("" if r.get(c) is None else (f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c]))
                                       for c in columns) + " |")
@@ -884,6 +1149,210 @@ def write_study_results(result: StudyResult) -> None:
             for k, v in sorted(result.runs.items())]
     (out / "runs.json").write_text(json.dumps(runs, indent=2) + "\n")
     plot_study(result, rows, stats_)
+
+
+# -- speed studies: results -----------------------------------------------------------------
+def speed_view(result: StudyResult, speed: float) -> StudyResult:
+    """The searches and runs of one speed of a speed study as a study of its own (keys (record,
+    case) and (record, case, intensity)), writing into the study folder's ``v<speed>/``."""
+    study = dataclasses.replace(result.study, output=result.study.output / f"v{speed_label(speed)}", speeds=None,
+                                start=None)
+    return StudyResult(study, {(k[0], k[1]): s for k, s in result.searches.items() if k[2] == speed},
+                       {(k[0], k[1], k[3]): v for k, v in result.runs.items() if k[2] == speed})
+
+
+def _verdict(search: HuntFill, maximum: float) -> tuple[float | None, str]:
+    """(DIG, '') of a search, or (None, why there is none)."""
+    if search.failure is not None:
+        return None, failure_text(*search.failure)
+    if search.result is None:
+        return None, f"no derailment up to {maximum:g} g" if search.done else "search not finished"
+    return search.result, ""
+
+
+def speed_table(result: StudyResult) -> list[dict]:
+    """One row per record, case and speed of a speed study: DIG and DID (g), the start x0 (m), the
+    strong-motion window (s) and whether the car is on the bridge through it (None: plain track),
+    whether the rule 'centred' was held at the scenario's x0, and a note where there is no DIG (a
+    failed run, or no derailment up to the search's maximum)."""
+    study = result.study
+    rows = []
+    for rec in study.records:
+        for case in study.cases:
+            for v in study.speeds or ():
+                key = (rec.name, case, v)
+                dig, note = _verdict(result.searches[key], study.search["maximum"])
+                run = result.runs.get((*key, dig)) if dig is not None else None
+                plan = result.plans[(rec.name, v)]
+                rows.append({"record": rec.name, "case": case, "speed_m_s": v, "DIG_g": dig,
+                             "DID_g": None if run is None else _pda(run, "lateral", study.did), "x0_m": plan.x0,
+                             "strong_motion_start_s": plan.window[0], "strong_motion_end_s": plan.window[1],
+                             "on_bridge_through_strong_motion": plan.on_bridge, "start_held": plan.held,
+                             "note": note})
+    return rows
+
+
+def speed_medians(result: StudyResult) -> list[dict]:
+    """Per case and speed: the median DIG across records (g), a search that found no derailment
+    up to the maximum counting as above it (so the median may be inf: above the maximum), and the
+    counts of records with a DIG, above the maximum, and failed (left out)."""
+    study = result.study
+    out = []
+    for case in study.cases:
+        for v in study.speeds or ():
+            digs, above, failed_ = [], 0, 0
+            for rec in study.records:
+                search = result.searches[(rec.name, case, v)]
+                if search.failure is not None or not search.done:
+                    failed_ += 1
+                elif search.result is None:
+                    above += 1
+                else:
+                    digs.append(search.result)
+            values = digs + [math.inf] * above
+            out.append({"case": case, "speed_m_s": v, "median_DIG_g": float(np.median(values)) if values else None,
+                        "with_DIG": len(digs), "above_maximum": above, "failed": failed_})
+    return out
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    return str(value)
+
+
+def write_speed_results(result: StudyResult) -> None:
+    """A speed study's outputs: speeds.csv and speeds.md (DIG per record, case and speed, with the
+    start used), dig_vs_speed.png, runs.json (every run, with its speed and x0), and per speed the
+    usual Table 6 outputs in ``v<speed>/``."""
+    import csv
+
+    study = result.study
+    out = study.output
+    out.mkdir(parents=True, exist_ok=True)
+    for v in study.speeds or ():
+        write_study_results(speed_view(result, v), title=f"# Table 6 at {speed_label(v)} m/s (start positions: "
+                                                          "../speeds.md)")
+    rows = speed_table(result)
+    with (out / "speeds.csv").open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["record"])
+        writer.writeheader()
+        writer.writerows(rows)
+    maximum = study.search["maximum"]
+    line = result.line
+    lines = [f"# DIG against running speed (criterion {study.criterion}, start rule '{study.start}')", ""]
+    if line is not None and line.n_spans > 0:
+        x_c = (math.ceil(line.n_spans / 2) - 0.5) * line.span
+        lines.append(f"Bridge {line.n_spans} x {line.span:g} m = {line.bridge_length:g} m; car {line.car_length:g} m "
+                     f"(wheelset 1 to 4); strong motion: {STRONG_MOTION[0] * 100:g} % to "
+                     f"{STRONG_MOTION[1] * 100:g} % of the lateral Arias intensity (s of simulation time).")
+        if study.start == "centred":
+            lines.append(f"Start 'centred': wheelset 1 passes x_c = {x_c:g} m (middle of span "
+                         f"{math.ceil(line.n_spans / 2)}) at the midpoint t_c of the strong motion, x0 = x_c - V t_c, "
+                         f"never before the scenario's x0 = {line.x0:g} m.")
+        else:
+            lines.append(f"Start 'scenario': every run starts at the scenario's x0 = {line.x0:g} m.")
+    elif line is not None:
+        lines.append(f"Plain track (no bridge): every run starts at the scenario's x0 = {line.x0:g} m; the on-bridge "
+                     "flag does not apply.")
+    heads = ["record", "case", "speed (m/s)", "DIG (g)", "DID (g)", "x0 (m)", "strong motion (s)",
+             "on bridge through it", "note"]
+    if any(r["start_held"] for r in rows):
+        lines.append("x0 (held): x_c - V t_c lies before the scenario's x0; the car starts there instead.")
+    lines += ["", "| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    for r in rows:
+        flag = "n/a" if r["on_bridge_through_strong_motion"] is None else _cell(r["on_bridge_through_strong_motion"])
+        lines.append("| " + " | ".join([r["record"], r["case"], speed_label(r["speed_m_s"]), _cell(r["DIG_g"]),
+                                        _cell(r["DID_g"]), f"{r['x0_m']:.1f}" + (" (held)" if r["start_held"] else ""),
+                                        f"{r['strong_motion_start_s']:.2f}-{r['strong_motion_end_s']:.2f}", flag,
+                                        r["note"].replace("|", "/")]) + " |")
+    medians = speed_medians(result)
+    lines += ["", f"Median DIG across records (a record without derailment up to {maximum:g} g counts as above it; "
+                  "failed searches are left out):", "",
+              "| case | speed (m/s) | median DIG (g) | records with DIG | above maximum | failed (left out) |",
+              "|---|---|---|---|---|---|"]
+    for m in medians:
+        med = m["median_DIG_g"]
+        text = "" if med is None else (f"> {maximum:g}" if med == math.inf else f"{med:.3f}")
+        lines.append(f"| {m['case']} | {speed_label(m['speed_m_s'])} | {text} | {m['with_DIG']} | "
+                     f"{m['above_maximum']} | {m['failed']} |")
+    off = sorted({(p.record, p.speed) for p in result.plans.values() if p.on_bridge is False})
+    if off:
+        lines.append(f"\nThe car is not on the bridge through the whole strong motion for {len(off)} of "
+                     f"{len(result.plans)} record-speed pairs (its DIG there reflects a shorter exposure): "
+                     + ", ".join(f"{rec} at {speed_label(v)} m/s" for rec, v in off) + ".")
+    if result.failed:
+        lines.append(f"\n{len(result.failed)} search(es) stopped on a run that failed for a software reason (no DIG; "
+                     "left out of the medians and dig_vs_speed.png; a rerun retries them):")
+        lines += [f"- {rec} {case}: {failure_text(pga, why)}" for rec, case, pga, why in result.failed]
+    (out / "speeds.md").write_text("\n".join(lines) + "\n")
+    runs = [{"record": k[0], "case": k[1], "speed_m_s": k[2], "x0_m": result.plans[(k[0], k[2])].x0, "pga_g": k[3],
+             "on_bridge_through_strong_motion": result.plans[(k[0], k[2])].on_bridge,
+             "outcome": outcome(v, study.criterion), **v}
+            for k, v in sorted(result.runs.items())]
+    (out / "runs.json").write_text(json.dumps(runs, indent=2) + "\n")
+    plot_dig_vs_speed(result, rows, medians)
+
+
+def plot_dig_vs_speed(result: StudyResult, rows: list[dict], medians: list[dict]) -> None:
+    """dig_vs_speed.png: DIG against running speed, one panel per case: one thin line per record,
+    the median across records thick; a record without derailment up to the maximum is an open
+    triangle at the maximum, a point where the car is not on the bridge through the strong motion
+    is crossed; failed searches are left out (counted in the panel's title and in speeds.md)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    study = result.study
+    maximum = study.search["maximum"]
+    fig, axes = plt.subplots(1, len(study.cases), figsize=(5.5 * len(study.cases), 4.2), squeeze=False)
+    for ax, case in zip(axes[0], study.cases):
+        failed_, marked = 0, set()
+        for rec in study.records:
+            mine = [r for r in rows if r["record"] == rec.name and r["case"] == case]
+            pts = [(r["speed_m_s"], r["DIG_g"]) for r in mine if r["DIG_g"] is not None]
+            above = [r["speed_m_s"] for r in mine if r["DIG_g"] is None and r["note"].startswith("no derailment")]
+            failed_ += sum(1 for r in mine if r["DIG_g"] is None and not r["note"].startswith("no derailment"))
+            if pts:
+                (handle,) = ax.plot(*zip(*pts), "o-", ms=3, lw=0.8, alpha=0.7, label=rec.name)
+                colour = handle.get_color()
+            else:
+                colour = None
+            if above:
+                ax.plot(above, [maximum] * len(above), "^", ms=5, mfc="none", color=colour)
+                marked.add("above")
+            off = [(r["speed_m_s"], maximum if r["DIG_g"] is None else r["DIG_g"]) for r in mine
+                   if r["on_bridge_through_strong_motion"] is False
+                   and (r["DIG_g"] is not None or r["speed_m_s"] in above)]
+            if off:
+                ax.plot(*zip(*off), "x", ms=7, color="0.3")
+                marked.add("off")
+        med = [(m["speed_m_s"], m["median_DIG_g"]) for m in medians if m["case"] == case
+               and m["median_DIG_g"] is not None and m["median_DIG_g"] != math.inf]
+        if med:
+            ax.plot(*zip(*med), "k-", lw=2.8, label="median")
+        above_median = [m["speed_m_s"] for m in medians if m["case"] == case and m["median_DIG_g"] == math.inf]
+        if above_median:
+            ax.plot(above_median, [maximum] * len(above_median), "k^", ms=9, mfc="none", mew=2,
+                    label=f"median above {maximum:g} g")
+        if "above" in marked:
+            ax.plot([], [], "^", mfc="none", color="0.3", label=f"no derailment up to {maximum:g} g")
+        if "off" in marked:
+            ax.plot([], [], "x", color="0.3", label="car not on the bridge through the strong motion")
+        ax.set_xlabel("running speed (m/s)")
+        ax.set_ylabel("DIG: lateral PGA at derailment (g)")
+        ax.set_ylim(0.0, maximum * 1.05)
+        ax.set_title(f"case {case}" + (f" ({failed_} failed search(es) left out)" if failed_ else ""))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=2, loc="upper left", bbox_to_anchor=(0.0, -0.16), frameon=False)
+    fig.tight_layout()
+    fig.savefig(study.output / "dig_vs_speed.png", dpi=110)
+    plt.close(fig)
 
 
 def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
