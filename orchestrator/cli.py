@@ -80,6 +80,8 @@ def _ida(args: argparse.Namespace) -> int:
         study = dataclasses.replace(study, scheduler=args.scheduler)
     if args.workers:
         study = dataclasses.replace(study, workers=args.workers)
+    if args.fmi:
+        study = dataclasses.replace(study, transport="fmi")
     try:
         result = run_study(study, progress=not args.quiet)
     except (StudyError, ConfigError) as exc:
@@ -178,6 +180,8 @@ def make_parser() -> argparse.ArgumentParser:
     ida.add_argument("--scheduler", default=None, help="address of an existing dask scheduler, tcp://host:port")
     ida.add_argument("--workers", type=int, default=None, help="local workers (default: study or all cores)")
     ida.add_argument("--quiet", action="store_true", help="no progress bar")
+    ida.add_argument("--fmi", action="store_true",
+                     help="run every unit through FMI (default: this package's own units in-process, same numbers)")
     ida.set_defaults(func=_ida)
     val = sub.add_parser("validate", help="validate against the paper and closed forms; write a markdown report")
     val.add_argument("--out", type=Path, default=None, help="report folder (default: validation/<date-time>)")

@@ -116,6 +116,9 @@ class Study:
     did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
     speeds: tuple[float, ...] | None = None  # running speeds of a speed study (m/s, ascending); None: the scenario's
     start: str | None = None       # speed studies: 'centred' or 'scenario' (see STARTS)
+    #: how the runs reach the units: 'in-process' (our own units as their slave classes, bitwise
+    #: the FMI results, orchestrator/transport.py; foreign FMUs stay on FMI) or 'fmi' for every run
+    transport: str = "in-process"
 
 
 def speed_label(speed: float) -> str:
@@ -262,11 +265,14 @@ def load_study(path: Path | str) -> Study:
             raise ConfigError(f"{where} [records]: record names {other!r} and {name!r} differ only in case; "
                               "their run folders would collide on a case-insensitive file system")
     ex = check_table(raw.get("execution", {}), {"workers": _k((int,), 0, nonnegative=True),
-                                                "scheduler": _k((str,), "")}, f"{where} [execution]")
+                                                "scheduler": _k((str,), ""),
+                                                "transport": _k((str,), "in-process", choices=("in-process", "fmi"),
+                                                                doc="fmi: every run through FMI (fmpy)")},
+                     f"{where} [execution]")
     load_config(scenario)  # the base scenario must be valid too, before any run
     return Study(path, scenario, tuple(st["cases"]), st["criterion"], (base / st["output"]).resolve(),
                  tuple(records), se, ex["workers"] or (os.cpu_count() or 1), ex["scheduler"] or None,
-                 st["stop_time"], st["step"], st["did"], speeds, start)
+                 st["stop_time"], st["step"], st["did"], speeds, start, ex["transport"])
 
 
 # -- fingerprints: what a stored run depends on ---------------------------------------------
@@ -447,6 +453,7 @@ class RunTask:
     #: vehicle parameter overrides of this run, (name, value) pairs: a speed study's running_speed
     #: (m/s) and x0 (m); () for a study at the scenario's own speed and start
     overrides: tuple[tuple[str, float], ...] = ()
+    transport: str = "in-process"    # the study's transport (orchestrator/transport.py)
 
 
 def intensity_label(pga: float) -> str:
@@ -525,6 +532,9 @@ def simulate(task: RunTask) -> dict:
         # the study's criterion decides the verdict, so that "up to the derailment" (DID) stops
         # where the study's derailment is, not at another criterion of the scenario
         config = dataclasses.replace(config, criteria=dataclasses.replace(config.criteria, verdict=(task.criterion,)))
+        # a run's verdict and DID are known at the first exceedance: the rest of the record
+        # changes nothing the study uses (issue 13); our own units in-process unless told FMI
+        config = dataclasses.replace(config, stop_at="derailment", transport=task.transport)
         if task.step is not None:
             config = dataclasses.replace(config, step=task.step)
         if task.overrides:
@@ -925,7 +935,7 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
             elif stored.state == "stale":
                 result.recomputed[stored.why] = result.recomputed.get(stored.why, 0) + 1
             task = RunTask(study.scenario, records[key[0]], key[1], im, directory, study.stop_time, study.step,
-                           study.did, expected, study.criterion, tuple(overrides.items()))
+                           study.did, expected, study.criterion, tuple(overrides.items()), study.transport)
             label = key[1] if speed is None else f"{key[1]}-v{speed_label(speed)}"
             future = client.submit(simulate, task, key=f"ida-{key[0]}-{label}-{intensity_label(im)}", retries=3,
                                    pure=False)
