@@ -479,7 +479,7 @@ KEEP = ("status", "message", "derailed", "exceedances", "max_uplift_m", "max_lat
         "max_derailment_coefficient", "max_unloading_rate", "pga_lateral_g", "pga_vertical_g", "pda_lateral_g",
         "pda_vertical_g", "pda_lateral_before_derailment_g", "pda_vertical_before_derailment_g",
         *(key.format(axis=axis) for key in list(DID_READINGS.values())[1:] for axis in ("lateral", "vertical")),
-        "max_wheel_load_N")
+        "max_wheel_load_N", "retried")
 #: files of a run folder (orchestrator.run, reports): a folder holding only these is a run's
 RUN_FILES = (SUMMARY, FINGERPRINT, "timeseries.csv")
 
@@ -544,6 +544,11 @@ def simulate(task: RunTask) -> dict:
             gm = gm.lateral_only()
         summary, _ = run_config(config, out_dir=task.directory, stop_time=task.stop_time, force=True,
                                 progress=False, plots=False, ground=gm)
+        if outcome(summary, task.criterion) == "failed":  # no verdict: retried once before it counts
+            first = summary.get("message", "")
+            summary, _ = run_config(config, out_dir=task.directory, stop_time=task.stop_time, force=True,
+                                    progress=False, plots=False, ground=gm)
+            summary["retried"] = f"retried once; the first attempt: {first}"
     except Exception as exc:  # noqa: BLE001 - reported as a failed run, never as physics
         raise RunError(f"{type(exc).__name__}: {exc}") from None
     if task.fingerprint is not None:
@@ -730,26 +735,21 @@ def case_label(key: tuple) -> str:
 
 #: messages of a 'diverged' run that mean the physics blew up: the master's bound and finiteness
 #: check ("diverged at step ..."), or an FMU's own check of its outputs ("non-finite ...")
-BLOW_UP = ("diverged at step", "non-finite")
-
-
 def outcome(summary: dict, criterion: str) -> str:
-    """'derailed', 'safe' or 'failed' (no verdict: a software failure, never a derailment).
+    """'derailed', 'safe' or 'failed' (no verdict: never a derailment).
 
-    The master (orchestrator.master) gives 'completed' or 'diverged'; it labels 'diverged' both a
-    blow-up of the physics (the car left the track by metres, or values went non-finite) and any
-    FMU error while stepping. A completed run derails when its criterion was exceeded. A
-    diverged run derails if the criterion was exceeded before it stopped, or if it blew up; one
-    stopped by another FMU error, before any exceedance, failed. A task that raised ('failed')
-    failed."""
+    The master gives 'completed' or 'diverged'; 'diverged' covers both a run that left physics
+    (displacements beyond metres, non-finite values) and an FMU error while stepping. A completed
+    run derails when its criterion was exceeded. A diverged run derails only if the criterion
+    was exceeded before it stopped (the car off its rails and flying); one that diverged before
+    any exceedance gives no verdict, whatever stopped it: a numerical blow-up or a software error
+    is not a derailment (issue 13). A task that raised ('failed') failed."""
     status = summary.get("status")
     exceeded = (summary.get("exceedances") or {}).get(criterion) is not None
     if status == "completed":
         return "derailed" if exceeded else "safe"
-    if status == "diverged":
-        message = str(summary.get("message", ""))
-        if exceeded or message.startswith(BLOW_UP[0]) or BLOW_UP[1] in message:
-            return "derailed"
+    if status == "diverged" and exceeded:
+        return "derailed"
     return "failed"
 
 

@@ -422,17 +422,20 @@ def test_outcome_of_each_status():
     lateral = {"lateral": {"time_s": 1.0, "where": "ws1.L"}}
     assert outcome({"status": "completed", "exceedances": {}}, "lateral") == "safe"
     assert outcome({"status": "completed", "exceedances": lateral}, "lateral") == "derailed"
+    # leaving physics before the criterion is no verdict (issue 13): not a derailment
     blow_up = "diverged at step 1966 (t = 0.3932 s): unit vehicle, variable car.y = -2.00"
-    assert outcome({"status": "diverged", "message": blow_up, "exceedances": {}}, "lateral") == "derailed"
+    assert outcome({"status": "diverged", "message": blow_up, "exceedances": {}}, "lateral") == "failed"
+    assert outcome({"status": "diverged", "message": blow_up, "exceedances": lateral}, "lateral") == "derailed"
     nonfinite = "contact.fmu: doStep failed with status 3 (error): contact: non-finite ws1.L.Fz at t = 1 s"
-    assert outcome({"status": "diverged", "message": nonfinite, "exceedances": {}}, "lateral") == "derailed"
+    assert outcome({"status": "diverged", "message": nonfinite, "exceedances": {}}, "lateral") == "failed"
     fmu_bug = "contact.fmu: doStep failed with status 3 (error): ZeroDivisionError: division by zero"
     assert outcome({"status": "diverged", "message": fmu_bug, "exceedances": {}}, "lateral") == "failed"
     assert outcome({"status": "diverged", "message": fmu_bug, "exceedances": lateral}, "lateral") == "derailed"
     assert outcome({"status": "failed", "message": "RuntimeError: boom"}, "lateral") == "failed"
     with pytest.raises(RunFailedError, match="ZeroDivisionError"):
         derailed({"status": "diverged", "message": fmu_bug, "exceedances": {}}, "uplift")
-    assert derailed({"status": "diverged", "message": blow_up, "exceedances": {}}, "uplift") is True
+    assert derailed({"status": "diverged", "message": blow_up, "exceedances": {"uplift": {"time_s": 0.2}}},
+                    "uplift") is True
 
 
 @pytest.mark.slow
@@ -512,3 +515,53 @@ def test_a_refused_study_leaves_no_folder_it_created(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(StudyError, match="exists and is not a folder"):
         StudyLock(tmp_path / "file").acquire()
+
+
+@pytest.mark.slow
+@needs_fmus
+def test_divergence_before_the_criterion_is_no_derailment_after_it_is(copy, computed, cli_cluster, capsys,
+                                                                      monkeypatch):
+    """Issue 13: a run that stops by leaving physics (or an FMU error) before its criterion was
+    exceeded is retried once, then reported as failed, and its search has no DIG (exit 4); one
+    that diverges after the criterion was exceeded stays a derailment."""
+    import orchestrator.run
+
+    _, rows, keys = computed
+    real = orchestrator.run.run_config
+    first = intensity_label(keys[0][2])
+    calls = []
+
+    def planted(after):
+        def run(config, out_dir=None, **kw):
+            summary, where = real(config, out_dir=out_dir, **kw)
+            if Path(out_dir).name == f"pga_{first}" and Path(out_dir).parent.name == "L":
+                calls.append(out_dir)
+                summary = {**summary, "status": "diverged",
+                           "message": "diverged at step 10 (t = 0.001 s): unit vehicle, variable car.y = nan",
+                           "exceedances": {**summary["exceedances"],
+                                           "uplift": {"time_s": 0.0005, "where": "ws1.L"} if after else None}}
+            return summary, where
+        return run
+
+    def forget_planted_run():
+        for path in (copy.output / "runs").rglob(f"pga_{first}"):
+            if path.parent.name == "L" and path.parent.parent.name == keys[0][0]:
+                shutil.rmtree(path)
+
+    forget_planted_run()
+    monkeypatch.setattr(orchestrator.run, "run_config", planted(after=False))
+    assert main(["ida", str(copy.path), "--quiet"]) == 4
+    assert len(calls) == 2   # the run and its one retry
+    row = table(copy)[0]
+    assert row["DIG_L_g"] == "" and "not a derailment" in row["failed_L"] and "diverged at step 10" in row["failed_L"]
+    runs = json.loads((copy.output / "runs.json").read_text())
+    bad = [r for r in runs if r["outcome"] == "failed"]
+    assert len(bad) == 1 and bad[0]["retried"].startswith("retried once")
+    capsys.readouterr()
+    calls.clear()
+    monkeypatch.setattr(orchestrator.run, "run_config", planted(after=True))
+    forget_planted_run()
+    assert main(["ida", str(copy.path), "--quiet"]) == 0
+    runs = json.loads((copy.output / "runs.json").read_text())
+    planted_run = [r for r in runs if r["case"] == "L" and intensity_label(r["pga_g"]) == first]
+    assert planted_run and planted_run[0]["outcome"] == "derailed" and len(calls) == 1
