@@ -454,6 +454,7 @@ class RunTask:
     #: (m/s) and x0 (m); () for a study at the scenario's own speed and start
     overrides: tuple[tuple[str, float], ...] = ()
     transport: str = "in-process"    # the study's transport (orchestrator/transport.py)
+    stop_at: str = "derailment"      # 'end' only to measure what stopping early saves (benchmarks)
 
 
 def intensity_label(pga: float) -> str:
@@ -534,7 +535,7 @@ def simulate(task: RunTask) -> dict:
         config = dataclasses.replace(config, criteria=dataclasses.replace(config.criteria, verdict=(task.criterion,)))
         # a run's verdict and DID are known at the first exceedance: the rest of the record
         # changes nothing the study uses (issue 13); our own units in-process unless told FMI
-        config = dataclasses.replace(config, stop_at="derailment", transport=task.transport)
+        config = dataclasses.replace(config, stop_at=task.stop_at, transport=task.transport)
         if task.step is not None:
             config = dataclasses.replace(config, step=task.step)
         if task.overrides:
@@ -1159,6 +1160,9 @@ def write_study_results(result: StudyResult, title: str | None = None) -> None:
             for k, v in sorted(result.runs.items())]
     (out / "runs.json").write_text(json.dumps(runs, indent=2) + "\n")
     plot_study(result, rows, stats_)
+    from orchestrator import study_report  # fragility, IDA curves, report.md; rewrites statistics.json
+
+    study_report.write(result, rows, stats_)
 
 
 # -- speed studies: results -----------------------------------------------------------------
