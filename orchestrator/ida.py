@@ -38,7 +38,7 @@ import numpy as np
 
 from orchestrator.config import ConfigError, check_record_file, check_table, load_config
 from orchestrator.ground_motion import FORMATS, GroundMotion, from_files
-from orchestrator.search import HuntFill
+from orchestrator.search import HuntFill, seeded
 from orchestrator.suite import EMBEDDED_SUITE
 from subsystems.common.params import read_toml
 
@@ -119,6 +119,9 @@ class Study:
     #: how the runs reach the units: 'in-process' (our own units as their slave classes, bitwise
     #: the FMI results, orchestrator/transport.py; foreign FMUs stay on FMI) or 'fmi' for every run
     transport: str = "in-process"
+    #: start each L+V search from the L result of its record (search.seeded) instead of from
+    #: [search].start: DIG(L+V) is usually within a few percent of DIG(L)
+    seed_lv: bool = True
 
 
 def speed_label(speed: float) -> str:
@@ -217,7 +220,9 @@ def load_study(path: Path | str) -> Study:
         "start": _k((float, int), 0.05, positive=True), "step": _k((float, int), 0.05, positive=True),
         "growth": _k((float, int), 0.05, nonnegative=True), "tolerance": _k((float, int), 0.01, positive=True),
         "maximum": _k((float, int), 2.0, positive=True),
+        "seed_lv": _k((bool,), True, doc="start each L+V search at the record's L result (see search.seeded)"),
     }, f"{where} [search]")
+    seed_lv = se.pop("seed_lv")
     rec = check_table(raw.get("records", {}), {
         "suite": _k((str,), "embedded", choices=("embedded", "files")),
         "count": _k((int,), len(EMBEDDED_SUITE), positive=True),
@@ -272,7 +277,7 @@ def load_study(path: Path | str) -> Study:
     load_config(scenario)  # the base scenario must be valid too, before any run
     return Study(path, scenario, tuple(st["cases"]), st["criterion"], (base / st["output"]).resolve(),
                  tuple(records), se, ex["workers"] or (os.cpu_count() or 1), ex["scheduler"] or None,
-                 st["stop_time"], st["step"], st["did"], speeds, start, ex["transport"])
+                 st["stop_time"], st["step"], st["did"], speeds, start, ex["transport"], seed_lv=seed_lv)
 
 
 # -- fingerprints: what a stored run depends on ---------------------------------------------
@@ -919,8 +924,29 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
 
         bar = tqdm(desc="IDA runs", unit="run", total=len(result.searches) * 8)
     pending = {}
+    seeded_keys: set = set()
+
+    def waits(key) -> bool:
+        """An L+V search that starts from its record's L result waits for it."""
+        return study.seed_lv and key[1] == "L+V" and "L" in study.cases and key not in seeded_keys
+
+    def release(key) -> list:
+        """Once an L search is done, start its record's L+V search from the L result."""
+        if not (study.seed_lv and key[1] == "L" and "L+V" in study.cases and result.searches[key].done):
+            return []
+        partner = (key[0], "L+V", *key[2:])
+        if partner in seeded_keys:
+            return []
+        seeded_keys.add(partner)
+        dig = result.searches[key].result
+        if dig is not None:
+            result.searches[partner] = seeded(study.search, dig)
+        future = launch(partner)
+        return [future] if future is not None else []
 
     def launch(key):
+        if waits(key):
+            return None
         search = result.searches[key]
         speed = key[2] if len(key) > 2 else None
         overrides = result.plans[(key[0], speed)].overrides if speed is not None else {}
@@ -956,7 +982,10 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
             bar.update(1)
 
     try:
-        first = [f for f in (launch(k) for k in result.searches) if f is not None]
+        first = []
+        for k in list(result.searches):
+            future = launch(k)
+            first += ([future] if future is not None else []) + release(k)
         queue = as_completed(first)
         for future in queue:
             key, im = pending.pop(future)
@@ -970,8 +999,8 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
             if on_result is not None:
                 on_result(result)
             nxt = launch(key)
-            if nxt is not None:
-                queue.add(nxt)
+            for f in ([nxt] if nxt is not None else []) + release(key):
+                queue.add(f)
     finally:
         if bar is not None:
             bar.close()

@@ -11,6 +11,10 @@ The search is a state machine (:meth:`next_intensity` / :meth:`report`) so that 
 run one task per simulation and feed results back as they finish. A run that gives no verdict (it
 failed for a software reason) stops the search (:meth:`fail`): it has no result, and the failure
 is kept (:attr:`failure`) for the report; it is never taken for a derailment.
+
+A search may start from a guess (:func:`seeded`, e.g. the L+V search from the L result of the
+same record): it starts there, hunts up as usual if the guess is safe, and if the guess derails
+steps down (by ``descend``, doubling) until a safe run brackets it, then fills.
 """
 from __future__ import annotations
 
@@ -28,13 +32,16 @@ class HuntFill:
     lower: float = 0.0         # highest intensity known not to derail, below `upper`
     upper: float | None = None  # lowest intensity known to derail
     failure: tuple[float, str] | None = None  # (intensity, why): the run that stopped the search
+    descend: float = 0.0       # > 0: a derailing start steps down by this (doubling) to find a safe run (g)
     _increment: float = 0.0
+    _down: float = 0.0
     _pending: float | None = None
 
     def __post_init__(self):
         if not (self.start > 0 and self.step > 0 and self.growth >= 0 and self.tolerance > 0 and self.maximum > 0):
             raise ValueError("hunt-and-fill needs start, step, tolerance, maximum > 0 and growth >= 0")
         self._increment = self.step
+        self._down = self.descend
 
     @property
     def done(self) -> bool:
@@ -60,6 +67,9 @@ class HuntFill:
             else:
                 im = min(self.evaluations[-1][0] + self._increment, self.maximum)
                 self._increment += self.growth
+        elif self.descend > 0 and not any(not d for _, d in self.evaluations) and self.upper - self._down > 0:
+            im = self.upper - self._down   # no safe run yet below the derailing start: step down
+            self._down *= 2.0
         else:
             im = 0.5 * (self.lower + self.upper)
         self._pending = round(im, 12)
@@ -89,3 +99,10 @@ class HuntFill:
         while (im := self.next_intensity()) is not None:
             self.report(im, derails(im))
         return self.result
+
+
+def seeded(params: dict, guess: float) -> HuntFill:
+    """A search with the study's ``params`` that starts at ``guess`` (g, clamped to the search's
+    start and maximum) and steps down by twice the tolerance if that derails."""
+    start = min(max(float(guess), params["start"]), params["maximum"])
+    return HuntFill(**{**params, "start": start}, descend=2.0 * params["tolerance"])

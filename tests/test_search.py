@@ -40,3 +40,23 @@ def test_results_must_match_the_pending_intensity():
     assert search.next_intensity() is None  # waits for the pending result
     with pytest.raises(ValueError, match="unexpected result"):
         search.report(im + 0.1, True)
+
+
+def test_seeded_search_brackets_from_a_guess_in_fewer_runs():
+    """search.seeded (the L+V search from the L result): the bracket is the same kind (a safe and
+    a derailing run within the tolerance, hand-checked thresholds), and near the guess it takes
+    3 runs where the plain hunt from 0.05 g takes 8."""
+    from orchestrator.search import seeded
+
+    params = dict(start=0.05, step=0.05, growth=0.05, tolerance=0.01, maximum=2.0)
+    for threshold, runs in ((0.283, 3), (0.30, 3), (0.31, 5), (0.45, 7)):
+        s = seeded(params, 0.30)
+        result = s.run(lambda im: im >= threshold)
+        safe = max(im for im, d in s.evaluations if not d)
+        assert safe < threshold <= result and result - safe <= 0.01 + 1e-12
+        assert len(s.evaluations) == runs
+        plain = HuntFill(**params)
+        plain.run(lambda im: im >= threshold)
+        assert len(plain.evaluations) >= 8
+    s = seeded(params, 0.30)
+    assert s.run(lambda im: False) is None and s.evaluations[-1][0] == 2.0   # never derails: up to the maximum
