@@ -30,7 +30,10 @@ def _run(args: argparse.Namespace) -> int:
     from orchestrator.fmi import FmuError
     from orchestrator.ground_motion import GroundMotionError
     from orchestrator.run import OutputError, run_scenario, summary_table
+    from orchestrator.build import BuildError
+    from orchestrator.static_start import StaticStartError
     from orchestrator.system import InterfaceError
+    from subsystems.common.params import ParameterError
 
     if args.stop_time is not None and not (math.isfinite(args.stop_time) and args.stop_time > 0):
         print(f"orchestrator run: error: --stop-time: must be a finite time > 0 s, got {args.stop_time!r}",
@@ -39,9 +42,13 @@ def _run(args: argparse.Namespace) -> int:
     try:
         summary, out_dir = run_scenario(args.scenario, out_dir=args.out, stop_time=args.stop_time, force=args.force,
                                         progress=not args.quiet)
-    except (ConfigError, GroundMotionError, InterfaceError, OutputError, FmuError, FileNotFoundError) as exc:
+    except (ConfigError, GroundMotionError, InterfaceError, OutputError, FmuError, FileNotFoundError, BuildError,
+            ParameterError) as exc:
         print(f"orchestrator run: error: {exc}", file=sys.stderr)
         return EXIT_INPUT_ERROR
+    except StaticStartError as exc:  # the units found no common rest state: nothing was run
+        print(f"orchestrator run: error: {exc}", file=sys.stderr)
+        return EXIT_DIVERGED
     except KeyboardInterrupt:  # before the stepping started or while writing: nothing kept
         print("orchestrator run: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.config import ConfigError, check_record_file, check_table, load_config
-from orchestrator.ground_motion import FORMATS, GroundMotion, from_files
+from orchestrator.ground_motion import FORMATS, G as G_ACC, GroundMotion, from_files
 from orchestrator.search import HuntFill, seeded
 from orchestrator.suite import EMBEDDED_SUITE
 from subsystems.common.params import read_toml
@@ -51,7 +51,7 @@ STARTS = ("centred", "scenario")
 STRONG_MOTION = (0.05, 0.95)
 SUMMARY = "summary.json"
 FINGERPRINT = "fingerprint.json"
-FINGERPRINT_VERSION = 1
+FINGERPRINT_VERSION = 2  # 2: runs stop at the derailment; transport recorded
 STUDY_LOCK = ".quakerail-study.lock"
 #: the scheduler must answer within this time (s): connect and identify
 SCHEDULER_TIMEOUT = 4.0
@@ -345,7 +345,8 @@ def study_fingerprint(study: Study) -> StudyFingerprint:
             raise StudyError(f"{unit.fmu}: cannot read the FMU's modelDescription ({exc})") from None
     common = {"version": FINGERPRINT_VERSION, "scenario": _sha256(study.scenario), "fmus": fmus,
               "code": source_hash(), "step": study.step if study.step is not None else config.step,
-              "stop_time": study.stop_time, "criterion": study.criterion}
+              "stop_time": study.stop_time, "criterion": study.criterion, "stop_at": "derailment",
+              "transport": study.transport}
     records = {}
     for rec in study.records:
         if rec.synthetic_index is not None:  # the suite's definition is in the code
@@ -423,6 +424,8 @@ def stored_run(directory: Path, fingerprint: dict | None) -> StoredRun:
         return StoredRun("corrupt", why=f"{SUMMARY} {why}")
     if summary["status"] == "interrupted":  # stopped by the user: not a result, simply rerun
         return StoredRun("missing")
+    if summary["status"] == "diverged" and not any((summary.get("exceedances") or {}).values()):
+        return StoredRun("missing")  # no verdict (see outcome): a rerun retries it
     if fingerprint is not None:
         stored, why = read_json(directory / FINGERPRINT)
         if why and not (directory / FINGERPRINT).exists():
@@ -485,7 +488,7 @@ KEEP = ("status", "message", "derailed", "exceedances", "max_uplift_m", "max_lat
         "max_derailment_coefficient", "max_unloading_rate", "pga_lateral_g", "pga_vertical_g", "pda_lateral_g",
         "pda_vertical_g", "pda_lateral_before_derailment_g", "pda_vertical_before_derailment_g",
         *(key.format(axis=axis) for key in list(DID_READINGS.values())[1:] for axis in ("lateral", "vertical")),
-        "max_wheel_load_N", "retried")
+        "max_wheel_load_N", "retried", "record_pga_lateral_g", "record_pga_vertical_g")
 #: files of a run folder (orchestrator.run, reports): a folder holding only these is a run's
 RUN_FILES = (SUMMARY, FINGERPRINT, "timeseries.csv")
 
@@ -555,6 +558,13 @@ def simulate(task: RunTask) -> dict:
             summary, _ = run_config(config, out_dir=task.directory, stop_time=task.stop_time, force=True,
                                     progress=False, plots=False, ground=gm)
             summary["retried"] = f"retried once; the first attempt: {first}"
+        # the scaled record's own peaks: a run stopped at its derailment saw only the ground up to
+        # there (its pga_* keys), but Table 6's V/L ratio and the IDA plots are of the record
+        summary["record_pga_lateral_g"] = float(np.max(np.abs(gm.lateral)) / G_ACC)
+        summary["record_pga_vertical_g"] = float(np.max(np.abs(gm.vertical)) / G_ACC)
+        from orchestrator.reports import write_summary
+
+        write_summary(task.directory / SUMMARY, summary)
     except Exception as exc:  # noqa: BLE001 - reported as a failed run, never as physics
         raise RunError(f"{type(exc).__name__}: {exc}") from None
     if task.fingerprint is not None:
@@ -1106,7 +1116,8 @@ def table(result: StudyResult) -> list[dict]:
             if case == "L+V" and run is not None:
                 lat = _pda(run, "lateral", did)
                 row["PDA_V_over_L"] = _pda(run, "vertical", did) / lat if lat else None
-                row["PGA_V_over_L"] = run["pga_vertical_g"] / run["pga_lateral_g"] if run["pga_lateral_g"] else None
+                lat_g = run.get("record_pga_lateral_g", run["pga_lateral_g"])
+                row["PGA_V_over_L"] = run.get("record_pga_vertical_g", run["pga_vertical_g"]) / lat_g if lat_g else None
         dl, dlv = row.get("DIG_L_g"), row.get("DIG_LV_g")
         row["Ir"] = None if not dl or dlv is None else 1.0 - dlv / dl
         rows.append(row)
@@ -1414,7 +1425,8 @@ def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
         fig, axes = plt.subplots(1, len(result.study.cases), figsize=(5 * len(result.study.cases), 4), squeeze=False)
         for ax, case in zip(axes[0], result.study.cases):
             for rec in result.study.records:
-                pts = sorted((v.get(x_key, v["pda_lateral_g"]), v[measure] * 1e3) for k, v in result.runs.items()
+                pts = sorted((k[-1] if x_key == "pga_lateral_g" else v.get(x_key, v["pda_lateral_g"]), v[measure] * 1e3)
+                             for k, v in result.runs.items()
                              if k[0] == rec.name and k[1] == case and v.get("status") != "failed")
                 if pts:
                     ax.plot(*zip(*pts), "o-", ms=3, lw=0.8, label=rec.name)

@@ -45,15 +45,20 @@ class InProcessUnit:
         self._resources = Path(tempfile.mkdtemp(prefix=f"quakerail_inproc_{self.name}_"))
         with zipfile.ZipFile(self.path) as zf:
             info = json.loads(zf.read(BUILD_INFO))
-            for item in zf.namelist():
-                if item.startswith("resources/") and item.endswith(".toml"):
+            for item in zf.namelist():  # every resource: design, parameters, the shipped modal analysis
+                if item.startswith("resources/") and not item.endswith("/") and item != BUILD_INFO:
                     (self._resources / Path(item).name).write_bytes(zf.read(item))
         module = importlib.import_module(info["slave_module"])
         from pythonfmu import Fmi2Slave
 
         cls = next(obj for obj in vars(module).values()
                    if isinstance(obj, type) and issubclass(obj, Fmi2Slave) and obj is not Fmi2Slave)
-        self.slave = cls(instance_name=self.name, resources=str(self._resources))
+        try:
+            self.slave = cls(instance_name=self.name, resources=str(self._resources))
+        except Exception as exc:  # as through FMI: a unit that cannot start is an FMU error naming it
+            shutil.rmtree(self._resources, ignore_errors=True)
+            raise FmuError(f"{self.path.name} (in-process): instantiate failed: {exc!r}") from None
+        self.slave._in_process = True  # fmu.survives_exceptions: no pythonfmu around, nothing to pin
         table = self.slave.table
         self.variables = {v.name: _Var(v.name, i, v.causality, v.unit) for i, v in enumerate(table.variables)}
         self.model_description = _Description(f"in-process:{info['source_hash'][:12]}", cls.__name__,
@@ -100,21 +105,29 @@ class InProcessUnit:
     def set_values(self, values: dict[str, float]) -> None:
         if values:
             refs = self.refs(values)
-            self.slave.set_real(list(refs.array), [float(v) for v in values.values()])
+            self._guard(self.slave.set_real, "setReal", list(refs.array), [float(v) for v in values.values()])
 
     def set(self, refs: Refs, values: np.ndarray, pointer=None) -> None:
-        self.slave.set_real(refs.array, values.tolist())
+        self._guard(self.slave.set_real, "setReal", refs.array, values.tolist())
 
     def get(self, refs: Refs, out: np.ndarray, pointer=None) -> np.ndarray:
-        out[:] = self.slave.get_real(refs.array)
+        out[:] = self._guard(self.slave.get_real, "getReal", refs.array)
         return out
+
+    def _guard(self, func, what: str, *args):
+        """A slave call; an exception becomes an FmuError naming the unit, as fmi2Fatal through FMI."""
+        try:
+            return func(*args)
+        except Exception as exc:
+            raise FmuError(f"{self.path.name} (in-process): {what} failed: {exc!r}") from None
 
     def get_dict(self, names: Iterable[str]) -> dict[str, float]:
         refs = self.refs(names)
-        return dict(zip(refs.names, self.slave.get_real(refs.array)))
+        return dict(zip(refs.names, self._guard(self.slave.get_real, "getReal", refs.array)))
 
     def do_step(self, time: float, step: float) -> None:
-        self._check(self.slave.do_step(time, step), f"doStep at t = {time:.6g} s")
+        what = f"doStep at t = {time:.6g} s"
+        self._check(self._guard(self.slave.do_step, what, time, step), what)
 
     def close(self) -> None:
         shutil.rmtree(self._resources, ignore_errors=True)

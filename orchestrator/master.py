@@ -253,7 +253,8 @@ class Master:
         n_steps = self._n_steps()
         history = HistoryRecorder(sys_.names, n_steps, max(1, int(round(self.config.output_interval / self.h))))
         criteria = CriteriaRecorder(sys_, self.static_loads, self.config.criteria)
-        watch = [DivergenceGuard(sys_, DISPLACEMENT_BOUND), criteria, history, *observers]
+        # the criteria first: an exceedance in the step where the run leaves physics still counts
+        watch = [criteria, DivergenceGuard(sys_, DISPLACEMENT_BOUND), history, *observers]
         if stop_at_derailment or self.config.stop_at == "derailment":
             watch.append(StopAtDerailment(criteria))
         leave_x = self._bridge_end()

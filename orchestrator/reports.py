@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import math
 from pathlib import Path
 
@@ -30,7 +31,9 @@ def write_summary(path: Path, summary: dict) -> None:
             return str(obj)
         return obj
 
-    path.write_text(json.dumps(clean(summary), indent=2, default=str) + "\n")
+    partial = path.with_name(f".{path.name}.part")
+    partial.write_text(json.dumps(clean(summary), indent=2, default=str) + "\n")
+    os.replace(partial, path)  # a reader never sees half a summary
 
 
 def summary_table(summary: dict) -> str:
