@@ -245,6 +245,8 @@ def survives_exceptions(cls):
             try:
                 return _method(self, *args, **kwargs)
             except BaseException:
+                if getattr(self, "_in_process", False):  # called directly (orchestrator/inprocess.py)
+                    raise
                 for obj, count in zip((self, type(self), self.log_queue), PINS):
                     for _ in range(count):
                         ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))

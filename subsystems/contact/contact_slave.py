@@ -49,8 +49,8 @@ def fmu_variables() -> list[fmu.FmuVariable]:
                 for j, s in WHEELS for name, unit, text in (
                     ("kt", "N/m", "tangential contact stiffness of the wheel's contact points, Mindlin no-slip "
                      "(transient creep model; 0 for the kinematic model or no contact)"),
-                    ("creep_rate", "1/s", "creep relaxation rate V / l of the transient creep model (largest "
-                     "over the contact points)"))]
+                    ("creep_rate", "1/s", "creep relaxation rate V / l of the transient creep model (smallest "
+                     "over the contact points: with kt, an upper bound of the creep damping a step feeds back)"))]
     calculated = [fmu.FmuVariable("reference_rolling_radius", fmu.CALCULATED_PARAMETER, "m",
                                   "rolling radius at the contact of the centred wheelset (sets the wheel spin)",
                                   None, "calculated")]

@@ -440,7 +440,9 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
     and spin 1/m, creep forces N, angle rad, rolling radius m, lateral position from the wheelset
     centre m, relative curvatures 1/m); out (N_WHEEL_OUT,): written, O_* (Fx, Fy, Fz, total
     normal force N in N, uplift m, dy m, flange 0/1, tangential stiffness k_t N/m and creep
-    relaxation rate V / l 1/s of the transient model, summed and largest over the contact points);
+    relaxation rate V / l 1/s of the transient model, summed and smallest over the contact points:
+    the damping a step feeds back, k_t (1 - e^(-r h)) / r, falls with r, so the sum over the points
+    with the smallest rate bounds it from above);
     state (N_SLOTS, N_STATE): each point's tangential state (transient model only), read, advanced
     over ``h`` (s) or set to steady rolling by ``mode`` (STATE_*, see transient_creep).
     """
@@ -477,7 +479,7 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
     n_sum = 0.0
     flange = 0.0
     kt_sum = 0.0
-    rate_max = 0.0
+    rate_min = -1.0                                # smallest relaxation rate of the points in contact
     transient = p[P_TANGENTIAL] == TANGENTIAL_TRANSIENT
     for s in range(N_SLOTS):
         for k in range(N_DIAG):
@@ -519,7 +521,7 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
             fx_c, ft_c, kt, rate = transient_creep(n_force, a_x, b_y, slip_x, slip_t, slip_spin, speed, G, nu, mu,
                                                    kalker, state[s], h, mode)
             kt_sum += kt
-            rate_max = max(rate_max, rate)
+            rate_min = rate if rate_min < 0.0 else min(rate_min, rate)
             scale = kt / (G * a_x * b_y * kalker[1]) if n_force > 0.0 else 0.0   # 1 / l
             xi_x = state[s, S_X] * scale
             xi_y = state[s, S_Y] * scale
@@ -558,7 +560,7 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
     out[O_DY] = dy
     out[O_FLANGE] = flange
     out[O_KT] = kt_sum
-    out[O_RATE] = rate_max
+    out[O_RATE] = max(rate_min, 0.0)
 
 
 N_WHEELS = len(WHEELS)
