@@ -562,6 +562,10 @@ def simulate(task: RunTask) -> dict:
         # there (its pga_* keys), but Table 6's V/L ratio and the IDA plots are of the record
         summary["record_pga_lateral_g"] = float(np.max(np.abs(gm.lateral)) / G_ACC)
         summary["record_pga_vertical_g"] = float(np.max(np.abs(gm.vertical)) / G_ACC)
+        # what this run was, beyond the scenario file its configuration shows: the study's overrides
+        summary["ida"] = {"record": task.record.name, "case": task.case, "pga_g": task.pga_g,
+                          "verdict": [task.criterion], "step_s": config.step, "stop_at": config.stop_at,
+                          "transport": config.transport, "vehicle_overrides": dict(task.overrides)}
         from orchestrator.reports import write_summary
 
         write_summary(task.directory / SUMMARY, summary)
