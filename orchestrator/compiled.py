@@ -103,9 +103,10 @@ def _run_chunk(n0, n_end, h, values, counters,
             return n, BAD_CONTACT, bad
         for i in range(c_out.shape[0]):
             values[c_out[i]] = c_outbuf[i]
+        n_extra = c_extra.shape[1]
         for w in range(c_extra.shape[0]):
-            values[c_extra_out[2 * w]] = c_extra[w, 0]
-            values[c_extra_out[2 * w + 1]] = c_extra[w, 1]
+            for e in range(n_extra):
+                values[c_extra_out[n_extra * w + e]] = c_extra[w, e]
         # the ground motion at t_n+1 (GroundInput), then the observers in the master's order
         m = n + 1
         tm = m * h
@@ -187,7 +188,7 @@ class CompiledRun:
         track = (ports["track_bridge"].in_index, self._out_index(tb, tb._outputs), tb._x, tb._v, tb._a, tb._a_prev,
                  tb._input_buffer, tb._output_buffer, tuple(tb._kernel_args), tb._rows, tb._deck, tb._monitor,
                  self._irregularity(tb))
-        contact = (ports["contact"].in_index, self._out_index(con, con._outputs), self._out_index(con, con._tangential),
+        contact = (ports["contact"].in_index, self._out_index(con, con._outputs), self._out_index(con, con._extra),
                    con._input_buffer, con._output_buffer, ev._args, (ev.kin, ev.work, ev.kalker, ev.diag, ev.wheel_out),
                    ev.state, ev.extra)
         source = (ground.lateral, ground.vertical, ground.iy, ground.iz)

@@ -123,7 +123,9 @@ def contact_variables() -> list[Variable]:
         out += [
             Variable(f"ws{j}.{s}.N", OUTPUT, "N", f"total normal contact force on wheel {s} of wheelset {j} (tread + flange)"),
             Variable(f"ws{j}.{s}.uplift", OUTPUT, "m",
-                     f"vertical clearance between wheel {s} of wheelset {j} and its rail, 0 while in contact"),
+                     f"lift of wheel {s} of wheelset {j} over its rail: vertical displacement of the wheel's nominal "
+                     f"rolling-circle point relative to the rail head from the reference position (wheelset centred, "
+                     f"touching), floored at 0; whatever the lateral position (Jin et al. 2016, Fig. 9)"),
             Variable(f"ws{j}.{s}.dy", OUTPUT, "m", f"lateral displacement of wheel {s} of wheelset {j} relative to its rail"),
             Variable(f"ws{j}.{s}.flange", OUTPUT, "1", f"1 while the flange of wheel {s} of wheelset {j} is in contact, else 0"),
         ]

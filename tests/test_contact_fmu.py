@@ -41,8 +41,8 @@ def test_fmpy_validate_reports_no_problems(contact_fmu):
 def test_model_description_direct_feedthrough(contact_fmu):
     md = read_model_description(str(contact_fmu))
     outputs = [u.variable.name for u in md.outputs]
-    # the interface's outputs first, then the transient creep model's stiffness and rate per wheel
-    assert outputs == OUTPUTS + [f"ws{j}.{s}.{n}" for j, s in WHEELS for n in ("kt", "creep_rate")]
+    # the interface's outputs first, then per wheel the transient creep model's stiffness and rate and the clearance
+    assert outputs == OUTPUTS + [f"ws{j}.{s}.{n}" for j, s in WHEELS for n in ("kt", "creep_rate", "clearance")]
     # no dependencies attribute: FMI 2.0 says the output depends on every input (direct feedthrough)
     assert all(u.dependencies is None for u in md.outputs)
     names = {v.name: v for v in md.modelVariables}

@@ -77,7 +77,7 @@ def test_force_grows_with_penetration_to_the_power_1_5(model, y):
     z1 = load_at(ev, W_STATIC, speed=20.0, y=y)
     out1, d1 = ev.wheel(speed=20.0, y=y, z=z1)
     slot = int(np.argmax(d1[:, K.D_N]))
-    assert out1[K.O_UPLIFT] == 0.0
+    assert out1[K.O_CLEARANCE] == 0.0  # in contact (its lift, off centre, need not be 0)
     # one more vertical penetration depth of that contact point: the approach doubles
     z2 = z1 - d1[slot, K.D_DELTA] / math.cos(d1[slot, K.D_ANGLE])
     _, d2 = ev.wheel(speed=20.0, y=y, z=z2)

@@ -10,7 +10,9 @@ elastic creep displacement of each contact patch: only doStep(t, h) moves it on 
 slip of the kinematics just set); a getReal between steps reads it as it stands; in
 initialisation mode it is set to steady rolling under the kinematics set (at rest: no creep). Its outputs
 ``ws{j}.{s}.kt`` (tangential stiffness) and ``ws{j}.{s}.creep_rate`` (V / relaxation length) let
-a master check its step against the light rail modes (the algebraic model publishes zeros).
+a master check its step against the light rail modes (the algebraic model publishes zeros);
+``ws{j}.{s}.clearance`` is the gap between the profiles, beside the wheel's lift ``uplift``
+that the vertical derailment criterion reads.
 
 Profiles are chosen by the Real selector parameters ``wheel_profile`` (1 LMA, 2 S1002) and
 ``rail_profile`` (1 CHN60 approximation, 2 60N, 3 UIC60); 0 takes the ``[profiles]`` entry of
@@ -45,12 +47,15 @@ def fmu_variables() -> list[fmu.FmuVariable]:
     interface = role_variables(ROLE)
     inputs = fmu.from_interface([v for v in interface if v.causality == "input"], "inputs")
     outputs = fmu.from_interface([v for v in interface if v.causality == "output"], "outputs")
-    outputs += [fmu.FmuVariable(f"ws{j}.{s}.{name}", "output", unit, text, None, "tangential")
+    # the outputs beyond the interface, per wheel in the order of kernels.EXTRA_OUTPUTS
+    outputs += [fmu.FmuVariable(f"ws{j}.{s}.{name}", "output", unit, text, None, "extra")
                 for j, s in WHEELS for name, unit, text in (
                     ("kt", "N/m", "tangential contact stiffness of the wheel's contact points, Mindlin no-slip "
                      "(transient creep model; 0 for the kinematic model or no contact)"),
                     ("creep_rate", "1/s", "creep relaxation rate V / l of the transient creep model (smallest "
-                     "over the contact points: with kt, an upper bound of the creep damping a step feeds back)"))]
+                     "over the contact points: with kt, an upper bound of the creep damping a step feeds back)"),
+                    ("clearance", "m", "smallest vertical gap between the wheel and rail profiles, 0 while in "
+                     "contact (equals the uplift until the flange stands over the rail head, then less)"))]
     calculated = [fmu.FmuVariable("reference_rolling_radius", fmu.CALCULATED_PARAMETER, "m",
                                   "rolling radius at the contact of the centred wheelset (sets the wheel spin)",
                                   None, "calculated")]
@@ -91,7 +96,7 @@ class Contact(Fmi2Slave):
         super().__init__(**kwargs)
         fmu.setup_slave_io(self, VARIABLES)
         self._calculated = self.table.group_slice("calculated")
-        self._tangential = self.table.group_slice("tangential")
+        self._extra = self.table.group_slice("extra")
         self._evaluator = None
         self._built_for = None  # parameter values the model was built with
         self._initialised = False
@@ -139,7 +144,7 @@ class Contact(Fmi2Slave):
         mode = kernels.STATE_ADVANCE if advance else kernels.STATE_READ if self._stepping else kernels.STATE_STEADY
         ev.step(buf, self._output_buffer, step, mode)
         self._values[self._outputs] = self._output_buffer.tolist()
-        self._values[self._tangential] = ev.extra.ravel().tolist()
+        self._values[self._extra] = ev.extra.ravel().tolist()
         self._stale = False
 
     # -- stepping ---------------------------------------------------------------------------

@@ -11,7 +11,15 @@ centre) sits at y + b cos(phi) + r0 sin(phi) - b laterally and z + b sin(phi) + 
 vertically, relative to its reference position; minus the rail displacement these are the
 table's lateral wheel-rail displacement dy and the uniform vertical shift dz of the gap.
 The output ``dy`` is that lateral displacement (track axes, positive left; with zero roll it is
-the wheelset's y minus the rail's), ``uplift`` the smallest vertical gap plus dz, floored at 0.
+the wheelset's y minus the rail's). ``uplift`` is the wheel's lift over its rail as Jin et al.
+(2016, section 2.4, Fig. 9) define the vertical derailment criterion: dz, the vertical
+displacement of the wheel's reference point relative to the rail head from the reference
+position (wheelset centred, zero gap), floored at 0. It does not depend on where the flange is:
+a wheel lifted 28 mm has its flange tip at the height of the rail's top, wherever it stands
+laterally. ``clearance`` is the smallest vertical gap between the wheel and rail profiles (the
+table's global minimum of the gap plus dz), floored at 0: equal to the lift while the wheel is
+clear of the flange zone, smaller once the flange stands over the rail head (a wheel 45 mm toward
+its flange and 34 mm up clears the rail by 6.7 mm). Plots show it; the criterion is the lift.
 
 Creepages (Kalker's definitions, slip velocity of the wheel's material point at the contact
 relative to the rail, divided by max(speed, creep_speed_floor)): the wheel spins at
@@ -74,8 +82,11 @@ D_WEIGHT, D_DELTA, D_N, D_A, D_B, D_XI_X, D_XI_Y, D_SPIN, D_FX, D_FT, D_ANGLE, D
 N_DIAG = 15
 
 # outputs of one wheel
-O_FX, O_FY, O_FZ, O_N, O_UPLIFT, O_DY, O_FLANGE, O_KT, O_RATE = range(9)
-N_WHEEL_OUT = 9
+O_FX, O_FY, O_FZ, O_N, O_UPLIFT, O_DY, O_FLANGE, O_KT, O_RATE, O_CLEARANCE = range(10)
+N_WHEEL_OUT = 10
+#: the per-wheel outputs beyond the interface (contact_step's ``extra`` columns): k_t, creep rate, clearance
+EXTRA_OUTPUTS = (O_KT, O_RATE, O_CLEARANCE)
+N_EXTRA = len(EXTRA_OUTPUTS)
 
 _HERTZ_THETA = np.radians(HERTZ_THETA_DEG)
 
@@ -439,10 +450,10 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
     written per contact point, D_* (weight 1, normal approach m, N in N, semi-axes m, creepages 1
     and spin 1/m, creep forces N, angle rad, rolling radius m, lateral position from the wheelset
     centre m, relative curvatures 1/m); out (N_WHEEL_OUT,): written, O_* (Fx, Fy, Fz, total
-    normal force N in N, uplift m, dy m, flange 0/1, tangential stiffness k_t N/m and creep
-    relaxation rate V / l 1/s of the transient model, summed and smallest over the contact points:
-    the damping a step feeds back, k_t (1 - e^(-r h)) / r, falls with r, so the sum over the points
-    with the smallest rate bounds it from above);
+    normal force N in N, uplift (the lift) m, dy m, flange 0/1, tangential stiffness k_t N/m and
+    creep relaxation rate V / l 1/s of the transient model, summed and smallest over the contact
+    points: the damping a step feeds back, k_t (1 - e^(-r h)) / r, falls with r, so the sum over
+    the points with the smallest rate bounds it from above; clearance m, see the module doc);
     state (N_SLOTS, N_STATE): each point's tangential state (transient model only), read, advanced
     over ``h`` (s) or set to steady rolling by ``mode`` (STATE_*, see transient_creep).
     """
@@ -556,11 +567,12 @@ def wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag, out, state, 
     out[O_FY] = fy_sum
     out[O_FZ] = fz_sum
     out[O_N] = n_sum
-    out[O_UPLIFT] = max(0.0, gmin + dz)
+    out[O_UPLIFT] = max(0.0, dz)
     out[O_DY] = dy
     out[O_FLANGE] = flange
     out[O_KT] = kt_sum
     out[O_RATE] = max(rate_min, 0.0)
+    out[O_CLEARANCE] = max(0.0, gmin + dz)
 
 
 N_WHEELS = len(WHEELS)
@@ -581,8 +593,8 @@ def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, di
     N_DIAG): written, each wheel's wheel_contact diagnostics (WHEELS order, left-equivalent).
     A right wheel is computed mirrored: y, roll, yaw, their rates, rail_y and rail_vy change sign
     on the way in, Fy and dy on the way out. state (N_WHEELS, N_SLOTS, N_STATE): the tangential
-    states, read, advanced over ``h`` (s) or set to steady rolling by ``mode``; extra (N_WHEELS, 2): written, each wheel's
-    k_t (N/m) and relaxation rate (1/s) (wheel_contact's O_KT, O_RATE).
+    states, read, advanced over ``h`` (s) or set to steady rolling by ``mode``; extra (N_WHEELS, N_EXTRA): written, each
+    wheel's outputs beyond the interface, EXTRA_OUTPUTS: k_t (N/m), relaxation rate (1/s), clearance (m).
     """
     for w in range(N_WHEELS):
         j = w // 2
@@ -603,8 +615,8 @@ def contact_step(inputs, outputs, p, slots, gap_min, grid, kin, work, kalker, di
         kin[W_RAIL_VY] = mirror * inputs[r + RAIL_VY]
         kin[W_RAIL_VZ] = inputs[r + RAIL_VZ]
         wheel_contact(kin, p, slots, gap_min, grid, work, kalker, diag[w], wheel_out, state[w], h, mode)
-        extra[w, 0] = wheel_out[O_KT]
-        extra[w, 1] = wheel_out[O_RATE]
+        for e in range(N_EXTRA):
+            extra[w, e] = wheel_out[EXTRA_OUTPUTS[e]]
         f = CONTACT_OUT_FORCES + CONTACT_FORCE_STRIDE * w
         outputs[f + CONTACT_FX] = wheel_out[O_FX]
         outputs[f + CONTACT_FY] = mirror * wheel_out[O_FY] + 0.0  # + 0.0: no -0.0

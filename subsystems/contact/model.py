@@ -96,7 +96,7 @@ class Evaluator:
         self.diag = np.zeros((kernels.N_WHEELS, kernels.N_SLOTS, kernels.N_DIAG))
         self.wheel_out = np.zeros(kernels.N_WHEEL_OUT)
         self.state = np.zeros((kernels.N_WHEELS, kernels.N_SLOTS, kernels.N_STATE))
-        self.extra = np.zeros((kernels.N_WHEELS, 2))
+        self.extra = np.zeros((kernels.N_WHEELS, kernels.N_EXTRA))
         self._args = (model.kernel_params, *model.table_args)
 
     def step(self, inputs: np.ndarray, outputs: np.ndarray, h: float = 0.0,
@@ -111,7 +111,7 @@ class Evaluator:
     def wheel(self, speed=0.0, y=0.0, z=0.0, roll=0.0, yaw=0.0, vy=0.0, vz=0.0, vroll=0.0, vyaw=0.0,
               rail_y=0.0, rail_z=0.0, rail_vy=0.0, rail_vz=0.0, state=None, h=0.0,
               advance=False, steady=False) -> tuple[np.ndarray, np.ndarray]:
-        """One left wheel: (outputs Fx, Fy, Fz, N, uplift, dy, flange, k_t, rate; per-slot
+        """One left wheel: (outputs Fx, Fy, Fz, N, uplift, dy, flange, k_t, rate, clearance; per-slot
         diagnostics). ``state`` (N_SLOTS, N_STATE): its tangential state (default: at rest)."""
         out = np.zeros(kernels.N_WHEEL_OUT)
         diag = np.zeros((kernels.N_SLOTS, kernels.N_DIAG))
