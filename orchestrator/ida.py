@@ -43,6 +43,14 @@ from orchestrator.suite import EMBEDDED_SUITE
 from subsystems.common.params import read_toml
 
 CASES = ("L", "L+V")
+#: a study's criterion -> the displacement criteria that decide its runs' verdict. 'either' (the
+#: default): a wheel lifted 28 mm or displaced 94 mm laterally, whichever comes first (Jin et al.
+#: 2016, section 2.4: both are the paper's derailment criteria, the lateral one the "real"
+#: derailment); 'uplift' or 'lateral' alone selects one, and a run that exceeded the other is then
+#: reported as such (``other_exceedances``), never silently safe.
+STUDY_CRITERIA = {"either": ("uplift", "lateral"), "uplift": ("uplift",), "lateral": ("lateral",)}
+#: the displacement criteria: past either a wheel is off its rail (the DID reading stops there too)
+OFF_THE_RAILS = ("uplift", "lateral")
 #: running speeds a speed study accepts (m/s): the contact's transient creep covers 0..100 m/s
 SPEED_RANGE = (0.0, 100.0)
 #: start rules of a speed study: 'centred' (:func:`centred_start`) or 'scenario' (the scenario's x0)
@@ -195,7 +203,8 @@ def load_study(path: Path | str) -> Study:
     st = check_table(raw.get("study", {}), {
         "scenario": _k((str,), required=True, doc="base scenario file (units, step, criteria)"),
         "cases": _k((list,), ["L", "L+V"]),
-        "criterion": _k((str,), "uplift", choices=("uplift", "lateral")),
+        "criterion": _k((str,), "either", choices=tuple(STUDY_CRITERIA),
+                        doc="either: uplift or lateral, whichever first; or one of them alone"),
         "output": _k((str,), "studies/default"),
         "stop_time": _k((float, int), None, positive=True, doc="cut every run at this time (s)"),
         "step": _k((float, int), None, positive=True, doc="override the scenario's step (s)"),
@@ -458,7 +467,7 @@ class RunTask:
     step: float | None
     did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
     fingerprint: dict | None = None  # of this run; stored beside its summary (None: not checked)
-    criterion: str = "uplift"        # the study's criterion: the runs' verdict (and DID's end)
+    criterion: str = "either"        # the study's criterion (STUDY_CRITERIA): the runs' verdict (and DID's end)
     #: vehicle parameter overrides of this run, (name, value) pairs: a speed study's running_speed
     #: (m/s) and x0 (m); () for a study at the scenario's own speed and start
     overrides: tuple[tuple[str, float], ...] = ()
@@ -541,7 +550,8 @@ def simulate(task: RunTask) -> dict:
         config = load_config(task.scenario)
         # the study's criterion decides the verdict, so that "up to the derailment" (DID) stops
         # where the study's derailment is, not at another criterion of the scenario
-        config = dataclasses.replace(config, criteria=dataclasses.replace(config.criteria, verdict=(task.criterion,)))
+        config = dataclasses.replace(config, criteria=dataclasses.replace(config.criteria,
+                                                                          verdict=study_criteria(task.criterion)))
         # a run's verdict and DID are known at the first exceedance: the rest of the record
         # changes nothing the study uses (issue 13); our own units in-process unless told FMI
         config = dataclasses.replace(config, stop_at=task.stop_at, transport=task.transport)
@@ -565,7 +575,7 @@ def simulate(task: RunTask) -> dict:
         summary["record_pga_vertical_g"] = float(np.max(np.abs(gm.vertical)) / G_ACC)
         # what this run was, beyond the scenario file its configuration shows: the study's overrides
         summary["ida"] = {"record": task.record.name, "case": task.case, "pga_g": task.pga_g,
-                          "verdict": [task.criterion], "step_s": config.step, "stop_at": config.stop_at,
+                          "verdict": list(study_criteria(task.criterion)), "step_s": config.step, "stop_at": config.stop_at,
                           "transport": config.transport, "vehicle_overrides": dict(task.overrides)}
         from orchestrator.reports import write_summary
 
@@ -754,29 +764,59 @@ def case_label(key: tuple) -> str:
     return key[1] if len(key) < 3 else f"{key[1]} at {speed_label(key[2])} m/s"
 
 
-#: the displacement criteria: past either a wheel is off its rail (the DID reading stops there too)
-OFF_THE_RAILS = ("uplift", "lateral")
 #: messages of a 'diverged' run that mean the physics blew up: the master's bound and finiteness
 #: check ("diverged at step ..."), or an FMU's own check of its outputs ("non-finite ...")
+def study_criteria(criterion: str) -> tuple[str, ...]:
+    """The displacement criteria that decide the verdict of a study's runs (STUDY_CRITERIA); a
+    single criterion name stands for itself."""
+    try:
+        return STUDY_CRITERIA[criterion]
+    except KeyError:
+        raise ValueError(f"unknown study criterion {criterion!r}; known: {', '.join(STUDY_CRITERIA)}") from None
+
+
 def outcome(summary: dict, criterion: str) -> str:
     """'derailed', 'safe' or 'failed' (no verdict: never a derailment).
 
     The master gives 'completed' or 'diverged'; 'diverged' covers both a run that left physics
     (displacements beyond metres, non-finite values) and an FMU error while stepping. A completed
-    run derails when its criterion was exceeded. A diverged run derails if the criterion, or
-    either displacement criterion (uplift 28 mm, lateral 94 mm: a wheel off its rail), was
-    exceeded before it stopped (the car off its rails and flying: an uplift study's run that
-    derails laterally and then falls off never reaches its own criterion); one that diverged
+    run derails when one of its criteria (study_criteria) was exceeded. A diverged run derails if
+    one of them, or either displacement criterion (uplift 28 mm, lateral 94 mm: a wheel off its
+    rail), was exceeded before it stopped (the car off its rails and flying: an uplift study's run
+    that derails laterally and then falls off never reaches its own criterion); one that diverged
     before any of them gives no verdict, whatever stopped it: a numerical blow-up or a software
-    error is not a derailment (issue 13). A task that raised ('failed') failed."""
+    error is not a derailment. A task that raised ('failed') failed."""
     status = summary.get("status")
     exceedances = summary.get("exceedances") or {}
-    exceeded = exceedances.get(criterion) is not None
+    exceeded = any(exceedances.get(c) is not None for c in study_criteria(criterion))
     if status == "completed":
         return "derailed" if exceeded else "safe"
     if status == "diverged" and (exceeded or any(exceedances.get(c) is not None for c in OFF_THE_RAILS)):
         return "derailed"
     return "failed"
+
+
+def decided_by(summary: dict, criterion: str) -> str | None:
+    """Which of the study's criteria derailed a run: the one exceeded first (for a run that
+    diverged after a displacement criterion outside the study's, that one); None for a run that
+    did not derail."""
+    if outcome(summary, criterion) != "derailed":
+        return None
+    exceedances = summary.get("exceedances") or {}
+    for names in (study_criteria(criterion), OFF_THE_RAILS):
+        hits = [(e["time_s"], c) for c in names if isinstance(e := exceedances.get(c), dict)]
+        if hits:
+            return min(hits)[1]
+    return None
+
+
+def other_exceedances(summary: dict, criterion: str) -> list[str]:
+    """The displacement criteria outside a single-criterion study's that a run exceeded (an uplift
+    study's run judged safe, or derailed later, with a wheel 94 mm off its rail laterally: it is
+    reported, never silently safe); empty for the study criterion 'either'."""
+    exceedances = summary.get("exceedances") or {}
+    own = study_criteria(criterion)
+    return [c for c in OFF_THE_RAILS if c not in own and exceedances.get(c) is not None]
 
 
 def derailed(summary: dict, criterion: str) -> bool:
@@ -1117,6 +1157,11 @@ def table(result: StudyResult) -> list[dict]:
             run = result.runs.get((rec.name, case, dig)) if dig is not None else None
             tag = case.replace("+", "")
             row[f"DIG_{tag}_g"] = dig
+            if len(study_criteria(result.study.criterion)) > 1:
+                row[f"decided_{tag}"] = None if run is None else decided_by(run, result.study.criterion)
+            for other, hits in other_runs(result, rec.name, case).items():
+                row[f"{other}_exceeded_{tag}"] = len(hits)   # runs of this search past the other criterion
+                row[f"{other}_first_{tag}_g"] = min(hits) if hits else None
             if search.failure is not None:  # no DIG: the search stopped on a run without verdict
                 row[f"failed_{tag}"] = failure_text(*search.failure)
             # DID: the peak deck acceleration beneath the car up to the derailment (the impacts of a
@@ -1132,6 +1177,36 @@ def table(result: StudyResult) -> list[dict]:
         row["Ir"] = None if not dl or dlv is None else 1.0 - dlv / dl
         rows.append(row)
     return rows
+
+
+def other_runs(result: StudyResult, record: str, case: str) -> dict[str, list[float]]:
+    """For a single-criterion study: per displacement criterion outside it, the intensities of
+    the runs of the search (record, case) that exceeded it ({} for the criterion 'either')."""
+    others = [c for c in OFF_THE_RAILS if c not in study_criteria(result.study.criterion)]
+    out: dict[str, list[float]] = {c: [] for c in others}
+    for key, run in result.runs.items():
+        if key[0] == record and key[1] == case and len(key) == 3:
+            for c in other_exceedances(run, result.study.criterion):
+                out[c].append(key[2])
+    return out
+
+
+def other_criterion_lines(result: StudyResult) -> list[str]:
+    """Lines for table6.md and report.md: the runs of a single-criterion study that exceeded the
+    other displacement criterion, and how many of them the study judged safe."""
+    crit = result.study.criterion
+    others = [c for c in OFF_THE_RAILS if c not in study_criteria(crit)]
+    lines = []
+    for other in others:
+        hits = [(k, v) for k, v in sorted(result.runs.items()) if other in other_exceedances(v, crit)]
+        if not hits:
+            lines.append(f"No run exceeded the {other} criterion (the study judges by {crit} alone).")
+            continue
+        safe = [k for k, v in hits if outcome(v, crit) == "safe"]
+        lines.append(f"{len(hits)} run(s) exceeded the {other} criterion while the study judges by {crit} alone; "
+                     f"{len(safe)} of them judged safe by {crit}:")
+        lines += [f"- {k[0]} {case_label(k[:-1])} at {k[-1]:.4g} g: {outcome(v, crit)} by {crit}" for k, v in hits]
+    return lines
 
 
 def failure_text(pga: float, why: str) -> str:
@@ -1201,6 +1276,9 @@ def write_study_results(result: StudyResult, title: str | None = None) -> None:
     if "Ir" in stats_:
         lines.append(f"\nIr: mean {stats_['Ir']['mean']:.3f}, std {stats_['Ir']['std']:.3f}, "
                      f"95 % value (normal fit) {stats_['Ir']['p95']:.3f}")
+    other = other_criterion_lines(result)
+    if other:
+        lines += [""] + other
     if result.failed:
         lines.append(f"\n{len(result.failed)} search(es) stopped on a run that failed for a software reason "
                      "(no DIG; not counted as a derailment; a rerun retries them):")
@@ -1426,23 +1504,27 @@ def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
     import matplotlib.pyplot as plt
     from scipy import stats
 
+    from orchestrator.study_report import measure_of
+
     out = result.study.output
-    limit = {"uplift": 0.028, "lateral": 0.094}[result.study.criterion]
-    measure = {"uplift": "max_uplift_m", "lateral": "max_lateral_displacement_m"}[result.study.criterion]
+    measure = measure_of(result.study)
     for x_key, fname, xlabel in (("pga_lateral_g", "uplift_vs_pga.png", "lateral PGA (g)"),
                                  ("pda_lateral_before_derailment_g", "uplift_vs_pda.png",
                                   "lateral PDA beneath the car, up to derailment (g)")):
         fig, axes = plt.subplots(1, len(result.study.cases), figsize=(5 * len(result.study.cases), 4), squeeze=False)
         for ax, case in zip(axes[0], result.study.cases):
             for rec in result.study.records:
-                pts = sorted((k[-1] if x_key == "pga_lateral_g" else v.get(x_key, v["pda_lateral_g"]), v[measure] * 1e3)
+                pts = sorted((k[-1] if x_key == "pga_lateral_g" else v.get(x_key, v["pda_lateral_g"]),
+                              measure.of(v) * measure.scale)
                              for k, v in result.runs.items()
-                             if k[0] == rec.name and k[1] == case and v.get("status") != "failed")
+                             if k[0] == rec.name and k[1] == case and v.get("status") != "failed"
+                             and measure.of(v) is not None)
                 if pts:
                     ax.plot(*zip(*pts), "o-", ms=3, lw=0.8, label=rec.name)
-            ax.axhline(limit * 1e3, color="r", ls="--", label="derailment limit")
+            ax.axhline(measure.limit * measure.scale, color="r", ls="--", label="derailment limit")
             ax.set_xlabel(xlabel)
-            ax.set_ylabel(f"max {result.study.criterion} (mm)")
+            ax.set_ylabel(measure.label + (f" ({measure.unit})" if measure.unit else ""),
+                          fontsize=None if measure.unit else 7)
             ax.set_title(f"case {case}")
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=6, ncol=2)

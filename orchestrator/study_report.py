@@ -36,7 +36,8 @@ FRACTIONS = (0.16, 0.50, 0.84)
 #: the intensity measures of the fragilities: key -> (table column prefix, label)
 MEASURES = {"PGA": ("DIG", "lateral PGA at derailment, DIG (g)"),
             "PDA": ("DID", "lateral PDA beneath the car up to derailment, DID (g)")}
-#: the response measure of each criterion (a run summary key) and its limit's key in [criteria]
+#: the response measure of each displacement criterion: (run summary key, its limit's key in
+#: [criteria], label)
 CRITERION_MEASURE = {"uplift": ("max_uplift_m", "uplift_limit", "max wheel uplift"),
                      "lateral": ("max_lateral_displacement_m", "lateral_limit", "max lateral wheel-rail displacement")}
 #: captions of the plots report.md knows (others are embedded under their file name)
@@ -54,18 +55,67 @@ def _tag(case: str) -> str:
     return case.replace("+", "")
 
 
-def criterion_limit(study) -> float:
-    """The limit of the study's criterion (m): the scenario's ``[criteria]`` value, else the
-    package default (orchestrator.config.CRITERIA)."""
+def criterion_limit(study, name: str | None = None) -> float:
+    """The limit (m) of a displacement criterion (default: the study's, which must then be a single
+    one): the scenario's ``[criteria]`` value, else the package default (orchestrator.config.CRITERIA)."""
     from orchestrator.config import CRITERIA
     from subsystems.common.params import read_toml
 
-    key = CRITERION_MEASURE[study.criterion][1]
+    key = CRITERION_MEASURE[name or study.criterion][1]
     try:
         value = read_toml(study.scenario).get("criteria", {}).get(key)
     except Exception:  # noqa: BLE001 - unreadable scenario: the default limit
         value = None
     return float(value) if isinstance(value, (int, float)) and value > 0 else float(CRITERIA[key].default)
+
+
+@dataclass(frozen=True)
+class Measure:
+    """The response measure of a study's criterion, as its IDA curves and plots show it.
+
+    A single criterion: its peak (m, shown in mm) against its limit. The study criterion
+    'either' (uplift or lateral, whichever first): the displacement demand ratio, the larger of
+    the peak uplift over its limit and the peak lateral displacement over its limit, which
+    reaches 1 exactly when the first of the two criteria is exceeded."""
+    label: str
+    unit: str                          # of the plotted values
+    scale: float                       # plotted value = scale x measure
+    limit: float                       # the measure at derailment
+    parts: tuple[tuple[str, float], ...]  # (summary key, limit (m)) of each criterion in it
+
+    def of(self, run: dict) -> float | None:
+        values = [run.get(key) for key, _ in self.parts]
+        if any(not isinstance(v, (int, float)) for v in values):
+            return None
+        if len(self.parts) == 1:
+            return float(values[0])
+        return max(float(v) / lim for v, (_, lim) in zip(values, self.parts))
+
+    def text(self, value: float) -> str:
+        return f"{value * self.scale:g} {self.unit}".rstrip()
+
+
+def criterion_text(study) -> str:
+    """The study's criterion in words, with its limits (report.md)."""
+    from orchestrator.ida import study_criteria
+
+    names = study_criteria(study.criterion)
+    parts = [f"{n} {criterion_limit(study, n) * 1e3:g} mm" for n in names]
+    if len(names) > 1:
+        return f"{study.criterion}: " + " or ".join(parts) + ", whichever is exceeded first"
+    return parts[0] + " alone"
+
+
+def measure_of(study) -> Measure:
+    """The :class:`Measure` of a study's criterion (limits from its scenario)."""
+    from orchestrator.ida import study_criteria
+
+    names = study_criteria(study.criterion)
+    parts = tuple((CRITERION_MEASURE[n][0], criterion_limit(study, n)) for n in names)
+    if len(names) == 1:
+        return Measure(CRITERION_MEASURE[names[0]][2], "mm", 1e3, parts[0][1], parts)
+    return Measure("displacement demand ratio (max of uplift / " + f"{parts[0][1] * 1e3:g} mm and lateral / "
+                   f"{parts[1][1] * 1e3:g} mm)", "", 1.0, 1.0, parts)
 
 
 # -- fragility functions ---------------------------------------------------------------------
@@ -309,13 +359,12 @@ def ida_fractiles(curves: list[RecordCurve], grid=None, fractions=FRACTIONS) -> 
     return {"grid": grid, "fractiles": out, "n_records": n}
 
 
-def case_curves(result, case: str, limit: float) -> tuple[list[RecordCurve], list[str], list[str]]:
+def case_curves(result, case: str, measure: Measure) -> tuple[list[RecordCurve], list[str], list[str]]:
     """(curves of the records counted in the fractiles, records of failed searches, records of
     unfinished searches) of one case; failed and unfinished searches are left out of the fractiles."""
     from orchestrator.ida import outcome
 
     study = result.study
-    key = CRITERION_MEASURE[study.criterion][0]
     curves, failed_, unfinished = [], [], []
     for rec in study.records:
         search = result.searches.get((rec.name, case))
@@ -325,9 +374,9 @@ def case_curves(result, case: str, limit: float) -> tuple[list[RecordCurve], lis
         if search.failure is not None:
             failed_.append(rec.name)
             continue
-        runs = [(k[2], v.get(key), outcome(v, study.criterion)) for k, v in result.runs.items()
+        runs = [(k[2], measure.of(v), outcome(v, study.criterion)) for k, v in result.runs.items()
                 if k[0] == rec.name and k[1] == case]
-        curves.append(record_curve(rec.name, runs, limit))
+        curves.append(record_curve(rec.name, runs, measure.limit))
     return curves, failed_, unfinished
 
 
@@ -340,7 +389,7 @@ def limit_crossings(fr: dict, limit: float) -> dict:
     return out
 
 
-def plot_ida_curves(result, limit: float, path: Path) -> dict:
+def plot_ida_curves(result, measure: Measure, path: Path) -> dict:
     """ida_curves.png: per case, every record's runs (thin: measure against lateral PGA; a run
     stopped at derailment plotted at the limit with a cross, "derailed"; failed runs left out)
     and the 16/50/84 % fractile curves across records (thick; each ends where it reaches the
@@ -353,13 +402,13 @@ def plot_ida_curves(result, limit: float, path: Path) -> dict:
     from orchestrator.ida import outcome
 
     study = result.study
-    key, _, label = CRITERION_MEASURE[study.criterion]
+    limit, scale = measure.limit, measure.scale
     fig, axes = plt.subplots(1, len(study.cases), figsize=(5.5 * len(study.cases), 4.3), squeeze=False)
     styles = {0.16: ("-.", 1.6), 0.50: ("-", 2.8), 0.84: ("--", 1.6)}
     summary = {}
     for ax, case in zip(axes[0], study.cases):
         for rec in study.records:
-            pts = sorted((k[2], v.get(key), outcome(v, study.criterion)) for k, v in result.runs.items()
+            pts = sorted((k[2], measure.of(v), outcome(v, study.criterion)) for k, v in result.runs.items()
                          if k[0] == rec.name and k[1] == case)
             pts = [(x, limit if o == "derailed" else m, o) for x, m, o in pts
                    if o != "failed" and (o == "derailed" or (m is not None and math.isfinite(m)))]
@@ -367,13 +416,13 @@ def plot_ida_curves(result, limit: float, path: Path) -> dict:
                 continue
             at = min((x for x, _, o in pts if o == "derailed"), default=None)
             line = [(x, m) for x, m, o in pts if at is None or x <= at]
-            (h,) = ax.plot([x for x, _ in line], [min(m, limit) * 1e3 for _, m in line], "-", lw=0.7, alpha=0.45)
+            (h,) = ax.plot([x for x, _ in line], [min(m, limit) * scale for _, m in line], "-", lw=0.7, alpha=0.45)
             safe = [(x, m) for x, m, o in pts if o == "safe"]
             if safe:
-                ax.plot(*zip(*[(x, m * 1e3) for x, m in safe]), "o", ms=2.5, color=h.get_color(), alpha=0.6)
+                ax.plot(*zip(*[(x, m * scale) for x, m in safe]), "o", ms=2.5, color=h.get_color(), alpha=0.6)
             der = [x for x, _, o in pts if o == "derailed"]
-            ax.plot(der, [limit * 1e3] * len(der), "x", ms=6, color=h.get_color())
-        curves, failed_, unfinished = case_curves(result, case, limit)
+            ax.plot(der, [limit * scale] * len(der), "x", ms=6, color=h.get_color())
+        curves, failed_, unfinished = case_curves(result, case, measure)
         fr = ida_fractiles(curves)
         for p, v in fr["fractiles"].items():
             ls, lw = styles.get(p, ("-", 1.5))
@@ -381,17 +430,17 @@ def plot_ida_curves(result, limit: float, path: Path) -> dict:
             end = over[0] if over.size else v.size - 1
             xs, ys = fr["grid"][:end + 1], np.minimum(v[:end + 1], limit)
             ok = ~np.isnan(ys)
-            ax.plot(xs[ok], ys[ok] * 1e3, ls, color="k", lw=lw, label=f"{p * 100:.0f} % fractile")
+            ax.plot(xs[ok], ys[ok] * scale, ls, color="k", lw=lw, label=f"{p * 100:.0f} % fractile")
             if over.size and not np.isnan(v[end]):
-                ax.plot([fr["grid"][end]], [limit * 1e3], "o", color="k", ms=5)
+                ax.plot([fr["grid"][end]], [limit * scale], "o", color="k", ms=5)
         ax.plot([], [], "x", color="0.3", label="derailed (run stopped at the limit)")
-        ax.axhline(limit * 1e3, color="r", ls=":", label=f"limit {limit * 1e3:g} mm")
+        ax.axhline(limit * scale, color="r", ls=":", label=f"limit {measure.text(limit)}")
         left = (f"; {len(failed_)} failed search(es) left out" if failed_ else "") + \
             (f"; {len(unfinished)} unfinished left out" if unfinished else "")
         ax.set_title(f"case {case}: {len(curves)} records{left}", fontsize=9)
         ax.set_xlabel("lateral PGA (g)")
-        ax.set_ylabel(f"{label} (mm)")
-        ax.set_ylim(0.0, limit * 1e3 * 1.12)
+        ax.set_ylabel(measure.label + (f" ({measure.unit})" if measure.unit else ""), fontsize=8 if not measure.unit else None)
+        ax.set_ylim(0.0, limit * scale * 1.12)
         ax.set_xlim(left=0.0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6.5, loc="lower right")
@@ -429,10 +478,10 @@ def plots_in(folder: Path) -> list[str]:
     return [n for n in CAPTIONS if n in names] + sorted(names - set(CAPTIONS))
 
 
-def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dict, limit: float,
+def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dict, measure: Measure,
                     date: str | None = None) -> str:
     """report.md of a study (see the module's docstring)."""
-    from orchestrator.ida import failure_text, outcome
+    from orchestrator.ida import failure_text, other_criterion_lines, outcome
 
     study = result.study
     out = study.output
@@ -441,7 +490,7 @@ def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dic
     s = study.search
     lines = [f"# IDA study {study.path.name}: {date}", "",
              f"Study file `{study.path}`; folder `{out}`; scenario `{study.scenario}`.", "",
-             f"- criterion: {study.criterion} (limit {limit * 1e3:g} mm, {CRITERION_MEASURE[study.criterion][2]})",
+             f"- criterion: {criterion_text(study)}; response measure: {measure.label}",
              f"- cases: {', '.join(study.cases)}; records: {len(study.records)}; DID reading: {study.did}",
              "- search (hunt and fill on the lateral PGA): " + ", ".join(f"{k} {v:g} g" for k, v in s.items()),
              f"- runs: {len(outcomes)} ({outcomes.count('derailed')} derailed, {outcomes.count('safe')} safe, "
@@ -485,7 +534,7 @@ def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dic
     if notes:
         lines += [""] + notes
     lines += ["", "## IDA curves", "",
-              f"Fractiles across records of the {CRITERION_MEASURE[study.criterion][2]} given the lateral PGA "
+              f"Fractiles across records of the {measure.label} given the lateral PGA "
               "(each record's monotone envelope interpolated on a common grid; a derailed record counts as above "
               "the limit at every higher intensity; failed searches left out). Lowest intensity at which each "
               f"fractile reaches the limit (where the p % fractile reaches it, about (100 - p) % of the records "
@@ -499,6 +548,9 @@ def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dic
         cells = [f"{c['crossings'][p]:.3f} g" if c["crossings"].get(p) is not None else
                  f"not reached (up to {c['fractiles']['grid'][-1]:.3g} g)" for p in FRACTIONS]
         lines.append(f"| {case} | {c['n_records']} | " + " | ".join(cells) + " |")
+    other = other_criterion_lines(result)
+    if other:
+        lines += ["", "## The other displacement criterion", ""] + other
     lines += ["", "## Failed searches", ""]
     if result.failed:
         lines.append(f"{len(result.failed)} search(es) stopped on a run that failed for a software reason (no DIG; "
@@ -537,8 +589,8 @@ def write(result, rows: list[dict] | None = None, stats_: dict | None = None) ->
     stats_ = statistics(rows) if stats_ is None else stats_
     frag = fragilities(result, rows)
     (out / "statistics.json").write_text(json.dumps(_jsonable({**stats_, "fragility": frag}), indent=2) + "\n")
-    limit = criterion_limit(result.study)
+    measure = measure_of(result.study)
     plot_fragility(result, frag, out / "fragility.png")
-    ida = plot_ida_curves(result, limit, out / "ida_curves.png")
-    (out / "report.md").write_text(report_markdown(result, rows, stats_, frag, ida, limit))
+    ida = plot_ida_curves(result, measure, out / "ida_curves.png")
+    (out / "report.md").write_text(report_markdown(result, rows, stats_, frag, ida, measure))
     return frag

@@ -444,6 +444,76 @@ def test_outcome_of_each_status():
     assert outcome({"status": "completed", "exceedances": lateral}, "uplift") == "safe"   # the study's criterion
 
 
+def test_the_default_criterion_either_derails_by_the_first_displacement_criterion():
+    """The study's default verdict: uplift 28 mm or lateral 94 mm, whichever is exceeded first
+    (Jin et al. 2016, section 2.4); which one decided is reported. A single-criterion study
+    reports a run past the other criterion (never silently safe)."""
+    from orchestrator.ida import decided_by, load_study, other_exceedances
+
+    lateral = {"lateral": {"time_s": 1.0, "where": "ws1.L"}}
+    both = {"uplift": {"time_s": 2.0, "where": "ws2.R"}, "lateral": {"time_s": 1.5, "where": "ws1.L"}}
+    run = {"status": "completed", "exceedances": lateral}
+    assert outcome(run, "either") == "derailed" and decided_by(run, "either") == "lateral"
+    assert decided_by({"status": "completed", "exceedances": both}, "either") == "lateral"
+    up = {"status": "completed", "exceedances": {"uplift": {"time_s": 2.0, "where": "ws2.R"}}}
+    assert decided_by(up, "either") == "uplift" and decided_by(up, "uplift") == "uplift"
+    assert decided_by({"status": "completed", "exceedances": {}}, "either") is None
+    # an uplift study: the lateral exceedance is reported beside its 'safe'
+    assert outcome(run, "uplift") == "safe" and other_exceedances(run, "uplift") == ["lateral"]
+    assert other_exceedances(run, "either") == [] and other_exceedances(up, "lateral") == ["uplift"]
+
+def test_a_study_without_a_criterion_judges_by_either(tmp_path):
+    from orchestrator.ida import load_study
+
+    scenario = Path(__file__).resolve().parents[1] / "cosim.toml"
+    (tmp_path / "s.toml").write_text(f'[study]\nscenario = "{scenario.as_posix()}"\n')
+    assert load_study(tmp_path / "s.toml").criterion == "either"
+    assert load_study(scenario.parent / "ida.toml").criterion == "either"
+
+
+def test_table6_says_which_criterion_decided_and_counts_the_other(tmp_path):
+    """Planted searches (no simulation): an 'either' study's table names the deciding criterion
+    per DIG; an uplift study's table counts the runs past the lateral criterion and table6.md
+    lists them, with how many it judged safe."""
+    import dataclasses
+
+    from orchestrator.ida import Record, Study, StudyResult, table, write_study_results
+    from orchestrator.search import HuntFill
+
+    def planted(criterion):
+        study = Study(path=tmp_path / "s.toml", scenario=tmp_path / "none.toml", cases=("L",), criterion=criterion,
+                      output=tmp_path / criterion, records=(Record("A"),), workers=1, scheduler=None,
+                      search={"start": 0.2, "step": 0.2, "growth": 0.0, "tolerance": 0.1, "maximum": 0.6},
+                      stop_time=None, step=None)
+        result = StudyResult(study, {("A", "L"): HuntFill(**study.search)})
+        search = result.searches[("A", "L")]
+        while (im := search.next_intensity()) is not None:
+            exc = {}
+            if im >= 0.3:   # laterally off from 0.3 g, lifted 28 mm from 0.4 g (later in the run)
+                exc["lateral"] = {"time_s": 3.0, "where": "ws1.L"}
+            if im >= 0.4:
+                exc["uplift"] = {"time_s": 4.0, "where": "ws1.R"}
+            run = {"status": "completed", "message": "", "exceedances": exc, "max_uplift_m": 0.03 * im / 0.4,
+                   "max_lateral_displacement_m": 0.094 * im / 0.3, "pga_lateral_g": im, "pga_vertical_g": 0.0,
+                   "pda_lateral_g": 2 * im, "pda_vertical_g": 0.0}
+            result.runs[("A", "L", im)] = run
+            search.report(im, outcome(run, criterion) == "derailed")
+        return result
+
+    either = planted("either")
+    row = table(either)[0]
+    assert row["DIG_L_g"] == pytest.approx(0.3) and row["decided_L"] == "lateral"   # hunt 0.2, 0.4; fill 0.3
+    assert "lateral_exceeded_L" not in row
+    uplift = planted("uplift")
+    row = table(uplift)[0]
+    assert row["DIG_L_g"] == pytest.approx(0.4) and "decided_L" not in row
+    assert row["lateral_exceeded_L"] == 2 and row["lateral_first_L_g"] == pytest.approx(0.3)
+    write_study_results(uplift)
+    text = (tmp_path / "uplift" / "table6.md").read_text()
+    assert "2 run(s) exceeded the lateral criterion while the study judges by uplift alone; 1 of them judged safe" \
+        in text
+
+
 @pytest.mark.slow
 @needs_fmus
 def test_a_run_that_raises_stops_its_search_and_is_reported_as_failed(copy, computed, cli_cluster, capsys,

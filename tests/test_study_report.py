@@ -157,9 +157,9 @@ def test_case_curves_of_the_planted_study(tmp_path):
     """Case L: A, B, C, D counted (E failed). At 0.3 g: A 0.006, B 0.006, C derails (the limit),
     D 0.006; median 0.006. Above 0.6 g A, B and C are above the limit: the median is inf."""
     result = planted(tmp_path)
-    limit = study_report.criterion_limit(result.study)
-    assert limit == 0.028  # no scenario file: the package default
-    curves, failed_, unfinished = study_report.case_curves(result, "L", limit)
+    measure = study_report.measure_of(result.study)
+    assert measure.limit == 0.028 and measure.scale == 1e3  # no scenario file: the package default
+    curves, failed_, unfinished = study_report.case_curves(result, "L", measure)
     assert [c.record for c in curves] == ["A", "B", "C", "D"] and failed_ == ["E"] and unfinished == []
     fr = ida_fractiles(curves, grid=[0.3, 0.7])
     assert fr["fractiles"][0.5][0] == pytest.approx(0.006) and fr["fractiles"][0.5][1] == math.inf
@@ -168,6 +168,21 @@ def test_case_curves_of_the_planted_study(tmp_path):
 def test_the_limit_is_the_scenarios(tmp_path):
     result = planted(tmp_path, "[criteria]\nuplift_limit = 0.02\n")
     assert study_report.criterion_limit(result.study) == 0.02
+
+
+def test_the_measure_of_the_criterion_either_is_the_displacement_demand_ratio(tmp_path):
+    """'either' (uplift or lateral, whichever first): the larger of peak / limit over the two, so
+    that it reaches 1 exactly when the first of them is exceeded."""
+    import dataclasses
+
+    result = planted(tmp_path, "[criteria]\nuplift_limit = 0.02\nlateral_limit = 0.1\n")
+    measure = study_report.measure_of(dataclasses.replace(result.study, criterion="either"))
+    assert measure.limit == 1.0 and measure.scale == 1.0
+    assert measure.of({"max_uplift_m": 0.01, "max_lateral_displacement_m": 0.08}) == pytest.approx(0.8)
+    assert measure.of({"max_uplift_m": 0.03, "max_lateral_displacement_m": 0.08}) == pytest.approx(1.5)
+    assert measure.of({"max_uplift_m": 0.01}) is None
+    assert "uplift 20 mm or lateral 100 mm" in study_report.criterion_text(dataclasses.replace(result.study,
+                                                                                               criterion="either"))
 
 
 # -- the files -------------------------------------------------------------------------------

@@ -53,7 +53,7 @@ def run_once(config: CosimConfig, step: float, ground, workdir: Path, label: str
     return summary
 
 
-def derails(summary: dict, criterion: str = "uplift") -> bool:
+def derails(summary: dict, criterion: str = "either") -> bool:
     from orchestrator.ida import derailed
 
     return derailed(summary, criterion)

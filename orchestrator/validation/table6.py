@@ -13,7 +13,9 @@ gives, against our PDA/PGA at DIG and the paper's DID/DIG.
 Scenario (CHOICES, made once for every record, argued in the section text): the default car,
 bridge and contact FMUs; 30 m/s; wheelset 1 at 20.5 m at t = 0 (the car on span 1 when the
 record starts); the run ends when the record ends or the car leaves the 960 m bridge; step
-1e-4 s; derailment by wheel uplift (28 mm, the paper's Figs 18 and 21); DID the peak lateral
+1e-4 s; derailment by either displacement criterion, wheel uplift 28 mm or lateral wheel-rail
+displacement 94 mm, whichever comes first (the paper's section 2.4 and 5: "the PGA at which
+derailment happens"; which one decided each DIG is reported); DID the peak lateral
 deck acceleration beneath the car up to the derailment (``orchestrator.ida.DID_READINGS``).
 
 Run: ``python -m orchestrator.validation.table6 --records ../shared/records --out studies/table6``
@@ -28,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.ida import study_criteria
 from orchestrator.validation import Check, Section
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -56,7 +59,7 @@ QUICK_IDS = (1, 8)
 RUNNING_SPEED = 30.0      # m/s (108 km/h)
 X0 = 20.5                 # m, wheelset 1 at t = 0: the whole car on span 1
 STEP = 1.0e-4             # s, the paper's step
-CRITERION = "uplift"      # the paper's Figs 18 and 21: wheel uplift against its derailment boundary
+CRITERION = "either"      # uplift 28 mm or lateral 94 mm, whichever first (ida.STUDY_CRITERIA)
 SEARCH = {"start": 0.05, "step": 0.05, "growth": 0.05, "tolerance": 0.01, "maximum": 2.0}
 QUICK_TOLERANCE = 0.02    # g, the first look (twice the full study's bracket)
 DAMPING = (0.02, 0.05)
@@ -97,7 +100,7 @@ fmu = "{fmus / 'contact.fmu'}"
 [ground_motion]
 source = "none"           # each IDA run passes its scaled record
 [criteria]
-verdict = ["{CRITERION}"]   # PDA 'up to the derailment' stops at the study's criterion
+verdict = {list(study_criteria(CRITERION))!r}   # the study's criteria (each run's verdict is set by the study)
 [output]
 directory = "runs"
 plots = false
@@ -209,7 +212,11 @@ def _compare(out: Path, records: Path, quick: bool, workers: int, car: str):
                 key = f"{q}_{tag}_g"
                 if key in r:
                     entry[f"{q}_{tag}"] = r[key]
-                    checks.append(Check(f"ID {rid} ({name}){label}: {q} ({tag.replace('LV', 'L+V')})", r[key],
+                    by = r.get(f"decided_{tag}")
+                    if by:
+                        entry[f"decided_{tag}"] = by
+                    checks.append(Check(f"ID {rid} ({name}){label}: {q} ({tag.replace('LV', 'L+V')})"
+                                        + (f", derailed by {by}" if by else ""), r[key],
                                         paper[f"{q}_{tag}"], "g", "", None, SOURCE))
         if "PDA_V_over_L" in r:
             entry["PDA_V_over_L"] = r["PDA_V_over_L"]
@@ -265,7 +272,9 @@ def _text(quick: bool, f_lat: float | None) -> str:
         "in the records' MANIFEST; it may not be the component the paper used). Both components are "
         "scaled by one factor (the paper's section 5). Scenario, chosen once for every record: "
         f"{RUNNING_SPEED:g} m/s, wheelset 1 at {X0:g} m when the record starts, the run ends when the record "
-        "ends or the car leaves the 960 m bridge (32 s), step 1e-4 s, derailment by wheel uplift (28 mm). "
+        "ends or the car leaves the 960 m bridge (32 s), step 1e-4 s, derailment by wheel uplift (28 mm) or lateral "
+        "wheel-rail displacement (94 mm), whichever comes first (table6_comparison.json names the one that "
+        "decided each DIG). "
         "The paper does not give its running speed; it chose 30 spans so that the car stays on the bridge "
         "for the whole earthquake: 30 m/s keeps the whole car on the bridge for the full 30 s of record 1 "
         "(the record of its Figs 14-17) and for 27 s of record 8, and is the lowest round speed at which "
