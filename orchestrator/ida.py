@@ -1242,7 +1242,59 @@ def statistics(rows: list[dict]) -> dict:
             pairs = [(r["Ir"], r[ratio]) for r in rows if r.get("Ir") is not None and r.get(ratio) is not None]
             if len(pairs) >= 3 and np.std([p[1] for p in pairs]) > 0:
                 out[f"corr_Ir_{ratio}"] = float(np.corrcoef(np.array(pairs).T)[0, 1])
+    out["findings"] = findings(rows)
     return out
+
+
+#: Jin et al. (2016), section 5.2, its qualitative findings that a study's statistics can test:
+#: the vertical component changes DIG by little (|Ir| mostly below 10 %: "the derailment intensity
+#: overestimation will be very likely below 20 %", 95 % value of Ir 0.17) and DID scatters less
+#: than DIG across records ("the standard deviation of the DID is smaller than that of the DIG",
+#: "PDA is a more effective indicator for derailment than PGA"; compared here by the coefficient of
+#: variation, which does not depend on the two intensities' different sizes)
+IR_SMALL = 0.10
+
+
+def findings(rows: list[dict]) -> dict:
+    """The paper's qualitative findings on a study's Table 6 rows (see IR_SMALL): per case the
+    coefficients of variation (std / mean, ddof 1) of DIG and DID across records and whether DID
+    scatters less; the share of records with |Ir| below IR_SMALL. Each entry has ``n`` (records)
+    and ``holds`` (None: too few records to say, n < 3 for the scatter, n < 2 for Ir)."""
+    out: dict = {}
+    for tag in ("L", "LV"):
+        both = [(r[f"DIG_{tag}_g"], r[f"DID_{tag}_g"]) for r in rows
+                if r.get(f"DIG_{tag}_g") is not None and r.get(f"DID_{tag}_g") is not None]
+        if not both:
+            continue
+        dig, did = (np.array(v, dtype=float) for v in zip(*both))
+        n = len(both)
+        cov = (lambda v: float(v.std(ddof=1) / v.mean())) if n > 1 else (lambda v: None)
+        entry = {"n": n, "cov_DIG": cov(dig), "cov_DID": cov(did)}
+        entry["holds"] = None if n < 3 else bool(entry["cov_DID"] < entry["cov_DIG"])
+        out[f"DID_scatters_less_{tag}"] = entry
+    ir = [r["Ir"] for r in rows if r.get("Ir") is not None]
+    if ir:
+        small = sum(abs(x) < IR_SMALL for x in ir)
+        out["Ir_small"] = {"n": len(ir), "below": small, "share": small / len(ir), "limit": IR_SMALL,
+                           "holds": None if len(ir) < 2 else bool(small / len(ir) > 0.5)}
+    return out
+
+
+def findings_lines(stats_: dict) -> list[str]:
+    """The findings in words (table6.md, report.md): what the paper says, what the study gives."""
+    f = stats_.get("findings") or {}
+    said = {True: "agrees", False: "does not agree", None: "too few records to say"}
+    lines = []
+    for tag, case in (("L", "L"), ("LV", "L+V")):
+        e = f.get(f"DID_scatters_less_{tag}")
+        if e and e["cov_DIG"] is not None:
+            lines.append(f"- DID scatters less than DIG across records (paper: yes), case {case}: coefficient of "
+                         f"variation DID {e['cov_DID']:.3f}, DIG {e['cov_DIG']:.3f} (n = {e['n']}): {said[e['holds']]}.")
+    e = f.get("Ir_small")
+    if e:
+        lines.append(f"- The vertical component changes DIG by little (paper: |Ir| mostly below "
+                     f"{100 * e['limit']:g} %): {e['below']} of {e['n']} records below: {said[e['holds']]}.")
+    return lines
 
 
 def write_study_results(result: StudyResult, title: str | None = None) -> None:
@@ -1276,6 +1328,9 @@ def write_study_results(result: StudyResult, title: str | None = None) -> None:
     if "Ir" in stats_:
         lines.append(f"\nIr: mean {stats_['Ir']['mean']:.3f}, std {stats_['Ir']['std']:.3f}, "
                      f"95 % value (normal fit) {stats_['Ir']['p95']:.3f}")
+    found = findings_lines(stats_)
+    if found:
+        lines += ["", "The paper's findings (Jin et al. 2016, section 5.2):"] + found
     other = other_criterion_lines(result)
     if other:
         lines += [""] + other

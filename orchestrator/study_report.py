@@ -481,7 +481,7 @@ def plots_in(folder: Path) -> list[str]:
 def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dict, measure: Measure,
                     date: str | None = None) -> str:
     """report.md of a study (see the module's docstring)."""
-    from orchestrator.ida import failure_text, other_criterion_lines, outcome
+    from orchestrator.ida import failure_text, findings_lines, other_criterion_lines, outcome
 
     study = result.study
     out = study.output
@@ -515,6 +515,9 @@ def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dic
     corr = [f"{k[len('corr_Ir_'):]} {v:.3f}" for k, v in stats_.items() if k.startswith("corr_Ir_")]
     if corr:
         lines.append("Correlation of Ir with " + ", ".join(corr) + ".")
+    found = findings_lines(stats_)
+    if found:
+        lines += ["", "## The paper's findings", "", "Jin et al. (2016), section 5.2, against this study:", ""] + found
     lines += ["", "## Fragility functions", "",
               "P(derailment | IM = x) = Φ(ln(x/θ)/β), fitted by maximum likelihood. A record without derailment up "
               "to the search maximum is right-censored: against PGA at the search maximum, against PDA at the "

@@ -229,3 +229,24 @@ def test_report_of_a_study_without_failures_or_fits(tmp_path):
     md = (study.output / "report.md").read_text()
     assert "## Failed searches\n\nNone." in md and "](ida_curves.png)" in md and "](fragility.png)" in md
     assert "not reached (up to 0.9 g)" in md
+
+
+def test_the_papers_findings_on_planted_rows():
+    """Jin et al. (2016) section 5.2: DID scatters less than DIG; |Ir| mostly below 10 %. Rows
+    planted so that each holds, or not, by a margin computed here by hand."""
+    from orchestrator.ida import findings, findings_lines
+
+    rows = [{"DIG_L_g": 0.2, "DID_L_g": 0.60, "DIG_LV_g": 0.19, "DID_LV_g": 0.6, "Ir": 0.05},
+            {"DIG_L_g": 0.4, "DID_L_g": 0.70, "DIG_LV_g": 0.30, "DID_LV_g": 0.7, "Ir": 0.25},
+            {"DIG_L_g": 0.6, "DID_L_g": 0.80, "DIG_LV_g": 0.59, "DID_LV_g": 0.8, "Ir": -0.02}]
+    f = findings(rows)
+    # DIG 0.2, 0.4, 0.6: mean 0.4, std 0.2, CoV 0.5; DID 0.6, 0.7, 0.8: CoV 0.1 / 0.7
+    assert f["DID_scatters_less_L"]["cov_DIG"] == pytest.approx(0.5)
+    assert f["DID_scatters_less_L"]["cov_DID"] == pytest.approx(0.1 / 0.7)
+    assert f["DID_scatters_less_L"]["holds"] is True
+    assert f["Ir_small"] == {"n": 3, "below": 2, "share": pytest.approx(2 / 3), "limit": 0.1, "holds": True}
+    rows[0]["DID_L_g"], rows[2]["DID_L_g"] = 0.1, 1.9   # DID now scatters more: CoV 0.9 / 0.9 = 1.0
+    assert findings(rows)["DID_scatters_less_L"]["holds"] is False
+    assert findings(rows[:2])["DID_scatters_less_L"]["holds"] is None      # two records: too few to say
+    text = "\n".join(findings_lines({"findings": findings(rows)}))
+    assert "does not agree" in text and "2 of 3 records below" in text
