@@ -121,8 +121,9 @@ class CaseResult:
 
 
 def _scenario(directory: Path, track_fmu: Path, vehicle_parameters: dict[str, float],
-              vehicle_fmu: Path, contact_fmu: Path) -> Path:
+              vehicle_fmu: Path, contact_fmu: Path, contact_parameters: dict[str, float] | None = None) -> Path:
     params = ", ".join(f"{k} = {float(v)!r}" for k, v in {"x0": X0, **vehicle_parameters}.items())
+    contact = ", ".join(f"{k} = {float(v)!r}" for k, v in (contact_parameters or {}).items())
     path = directory / "sine.toml"
     path.write_text(f"""# Table 5 sine case (the ground motion is passed to the master directly)
 [simulation]
@@ -135,6 +136,7 @@ parameters = {{ {params} }}
 fmu = "{track_fmu}"
 [units.contact]
 fmu = "{contact_fmu}"
+parameters = {{ {contact} }}
 [ground_motion]
 source = "none"
 [output]
@@ -144,17 +146,18 @@ plots = false
 
 
 def run_case(case: int, track: str = "plain track", vehicle_parameters: dict[str, float] | None = None,
-             label: str = "default", fmu_dir: Path = FMU_DIR, unit_factory=None) -> CaseResult:
+             label: str = "default", fmu_dir: Path = FMU_DIR, unit_factory=None,
+             contact_parameters: dict[str, float] | None = None) -> CaseResult:
     """One Table 5 case: the lateral sine only, until 1 s after the input ends.
 
-    ``vehicle_parameters`` are overrides of the vehicle FMU's parameters (its defaults are the
-    default set); ``unit_factory`` = orchestrator.inprocess.InProcessUnit runs the FMUs' slave
+    ``vehicle_parameters`` (``contact_parameters``) are overrides of the vehicle (contact) FMU's
+    parameters (its defaults are the default set); ``unit_factory`` = orchestrator.inprocess.InProcessUnit runs the FMUs' slave
     classes in this process (same numbers, less overhead)."""
     ground = sine_case(case).lateral_only()
     amplitude, frequency = SINE_CASES[case]
     with tempfile.TemporaryDirectory(prefix="quakerail_sine_") as tmp:
         cfg = load_config(_scenario(Path(tmp), fmu_dir / f"{TRACKS[track]}.fmu", vehicle_parameters or {},
-                                    fmu_dir / "vehicle.fmu", fmu_dir / "contact.fmu"))
+                                    fmu_dir / "vehicle.fmu", fmu_dir / "contact.fmu", contact_parameters))
         master = Master(cfg, ground=ground, unit_factory=unit_factory)
         try:
             history, recorder, info = master.run(progress=False)
