@@ -94,6 +94,8 @@ def _ida(args: argparse.Namespace) -> int:
     except (StudyError, ConfigError) as exc:
         return refuse(str(exc))
     print((study.output / ("table6.md" if study.speeds is None else "speeds.md")).read_text())
+    if study.variants:
+        print((study.output / "variants.md").read_text())
     print(f"{result.submitted} runs computed; results in {study.output}")
     if result.recomputed:
         n = sum(result.recomputed.values())

@@ -20,6 +20,13 @@ with the vehicle's ``running_speed`` and ``x0`` overridden per run: by default (
 record's strong motion (:func:`centred_start`), so that DIG against speed measures speed, not
 the time the car spends on the bridge. It reports DIG per speed (``speeds.csv``, ``speeds.md``,
 ``dig_vs_speed.png``) and the usual Table 6 outputs of each speed in ``v<speed>/``.
+
+A study with variants (``[[variants]]``, :mod:`orchestrator.variants`) runs, beside the base, every
+variant (a named set of unit parameter overrides, a running speed, a start rule) over all its
+records and cases: search keys (record, case, variant name), run folders under
+``variants/<name>/runs/``, the overrides in each run's fingerprint and summary; it reports the
+variants against the base (``variants.csv``, ``variants.md``, ``variants.png``) and each
+variant's Table 6 outputs in ``variants/<name>/``.
 """
 from __future__ import annotations
 
@@ -123,6 +130,9 @@ class Study:
     #: start each L+V search from the L result of its record (search.seeded) instead of from
     #: [search].start: DIG(L+V) is usually within a few percent of DIG(L)
     seed_lv: bool = True
+    #: [[variants]]: named sets of overrides, each run over every record and case beside the base
+    #: (orchestrator/variants.py); () for a study of the scenario alone
+    variants: tuple = ()
 
 
 def speed_label(speed: float) -> str:
@@ -158,13 +168,19 @@ def check_record_name(name: str, at: str) -> None:
     """A record name is its runs' folder name: a plain label, never a path. Refused: empty or
     blank, '.' and '..', a path separator or absolute path, control characters, leading or
     trailing blanks, and names over RECORD_NAME_MAX bytes."""
+    check_folder_name(name, at, "record", "'Northridge Beverly Hills-14145 Mulhol'")
+
+
+def check_folder_name(name: str, at: str, what: str, example: str) -> None:
+    """A name that is a folder of the study (a record's, a variant's): the rules of
+    :func:`check_record_name`; the ConfigError names ``at`` and says what the name is of."""
     why = None
     if not name.strip():
         why = "is empty"
     elif name in (".", ".."):
         why = "is a relative path component"
     elif "/" in name or "\\" in name:
-        why = "contains a path separator (absolute or relative paths are not record names)"
+        why = f"contains a path separator (absolute or relative paths are not {what} names)"
     elif any(unicodedata.category(c).startswith("C") for c in name):
         why = "contains a control character"
     elif name != name.strip():
@@ -172,8 +188,8 @@ def check_record_name(name: str, at: str) -> None:
     elif len(name.encode("utf-8")) > RECORD_NAME_MAX:
         why = f"is longer than {RECORD_NAME_MAX} bytes"
     if why:
-        raise ConfigError(f"{at}: {name!r} {why}; a record name is the folder of its runs and must be a plain "
-                          "label, e.g. 'Northridge Beverly Hills-14145 Mulhol'")
+        raise ConfigError(f"{at}: {name!r} {why}; a {what} name is the folder of its runs and must be a plain "
+                          f"label, e.g. {example}")
 
 
 def _k(types, default=None, **kw):
@@ -187,7 +203,7 @@ def load_study(path: Path | str) -> Study:
     path = Path(path)
     raw = read_toml(path, "study file", ConfigError)
     where = str(path)
-    allowed = {"study", "search", "records", "execution"}
+    allowed = {"study", "search", "records", "execution", "variants"}
     unknown = sorted(set(raw) - allowed)
     if unknown:
         raise ConfigError(f"{where}: unknown table(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
@@ -275,10 +291,20 @@ def load_study(path: Path | str) -> Study:
                                                 "transport": _k((str,), "compiled", choices=("compiled", "in-process", "fmi"),
                                                                 doc="fmi: every run through FMI (fmpy)")},
                      f"{where} [execution]")
-    load_config(scenario)  # the base scenario must be valid too, before any run
+    config = load_config(scenario)  # the base scenario must be valid too, before any run
+    variants = ()
+    if "variants" in raw:
+        from orchestrator.variants import parse_variants
+
+        if speeds is not None:
+            raise ConfigError(f"{where} [[variants]]: not allowed together with [study].running_speeds (a speed "
+                              "study); give a variant its own running_speed instead, or run the speeds as a study "
+                              "without variants")
+        variants = parse_variants(raw["variants"], where, config)
     return Study(path, scenario, tuple(st["cases"]), st["criterion"], (base / st["output"]).resolve(),
                  tuple(records), se, ex["workers"] or (os.cpu_count() or 1), ex["scheduler"] or None,
-                 st["stop_time"], st["step"], st["did"], speeds, start, ex["transport"], seed_lv=seed_lv)
+                 st["stop_time"], st["step"], st["did"], speeds, start, ex["transport"], seed_lv=seed_lv,
+                 variants=variants)
 
 
 # -- fingerprints: what a stored run depends on ---------------------------------------------
@@ -316,7 +342,7 @@ def source_hash(roots: list[Path] | None = None) -> str:
 CHANGES = {"version": "fingerprint format changed", "scenario": "scenario changed", "fmus": "FMUs changed",
            "code": "code changed", "step": "step changed", "stop_time": "stop time changed",
            "record": "record file changed", "criterion": "criterion changed (it ends DID)",
-           "vehicle": "running speed or start position changed"}
+           "vehicle": "running speed or start position changed", "overrides": "variant overrides changed"}
 
 
 @dataclass(frozen=True)
@@ -366,7 +392,12 @@ def changes(stored: dict, expected: dict) -> str:
     """Why a stored fingerprint differs from the expected one ('' if it does not)."""
     keys = [k for k in CHANGES if stored.get(k) != expected.get(k)]
     keys += sorted(k for k in set(stored) | set(expected) if k not in CHANGES and stored.get(k) != expected.get(k))
-    return ", ".join(CHANGES.get(k, f"{k} changed") for k in keys)
+    texts = [CHANGES.get(k, f"{k} changed") for k in keys]
+    if "overrides" in keys:  # a variant's parameters: name which, and how
+        from orchestrator.variants import override_changes
+
+        texts[keys.index("overrides")] += f" ({override_changes(stored.get('overrides'), expected.get('overrides'))})"
+    return ", ".join(texts)
 
 
 #: what a stored summary must hold to be used: key -> accepted types
@@ -464,6 +495,9 @@ class RunTask:
     overrides: tuple[tuple[str, float], ...] = ()
     transport: str = "compiled"      # the study's transport (orchestrator/transport.py)
     stop_at: str = "derailment"      # 'end' only to measure what stopping early saves (benchmarks)
+    #: the run of a variant (orchestrator.variants.VariantPlan.task_entry): its name, the parameter
+    #: overrides of every role it sets ("units": role -> name -> value) and its start; None: the base
+    variant: dict | None = None
 
 
 def intensity_label(pga: float) -> str:
@@ -515,13 +549,20 @@ def with_vehicle_parameters(config, overrides: dict[str, float]):
     """``config`` with the vehicle's parameters overridden (a speed study's running_speed, x0), in
     the units and in the raw scenario that the run's summary.json shows, so that it tells the
     parameters the run used."""
+    return with_unit_parameters(config, "vehicle", overrides)
+
+
+def with_unit_parameters(config, role: str, overrides: dict[str, float]):
+    """``config`` with the parameters of unit ``role`` overridden (a variant's, a speed study's),
+    in the units and in the raw scenario that the run's summary.json shows, so that it tells the
+    parameters the run used."""
     import copy
 
-    vehicle = config.units["vehicle"]
-    units = {**config.units, "vehicle": dataclasses.replace(
-        vehicle, parameters={**vehicle.parameters, **{k: float(v) for k, v in overrides.items()}})}
+    unit = config.units[role]
+    units = {**config.units, role: dataclasses.replace(
+        unit, parameters={**unit.parameters, **{k: float(v) for k, v in overrides.items()}})}
     raw = copy.deepcopy(config.raw)
-    table = raw.setdefault("units", {}).setdefault("vehicle", {}).setdefault("parameters", {})
+    table = raw.setdefault("units", {}).setdefault(role, {}).setdefault("parameters", {})
     table.update({k: float(v) for k, v in overrides.items()})
     return dataclasses.replace(config, units=units, raw=raw)
 
@@ -549,6 +590,8 @@ def simulate(task: RunTask) -> dict:
             config = dataclasses.replace(config, step=task.step)
         if task.overrides:
             config = with_vehicle_parameters(config, dict(task.overrides))
+        for role, parameters in (task.variant or {}).get("units", {}).items():
+            config = with_unit_parameters(config, role, parameters)
         gm = task.record.ground_motion().scaled_to(task.pga_g)
         if task.case == "L":
             gm = gm.lateral_only()
@@ -567,6 +610,9 @@ def simulate(task: RunTask) -> dict:
         summary["ida"] = {"record": task.record.name, "case": task.case, "pga_g": task.pga_g,
                           "verdict": [task.criterion], "step_s": config.step, "stop_at": config.stop_at,
                           "transport": config.transport, "vehicle_overrides": dict(task.overrides)}
+        if task.variant is not None:  # which variant, its overrides and its start
+            summary["ida"].update(variant=task.variant["name"], overrides=task.variant["units"],
+                                  start=task.variant["start"])
         from orchestrator.reports import write_summary
 
         write_summary(task.directory / SUMMARY, summary)
@@ -732,7 +778,9 @@ def start_plans(study: Study, line: Line) -> dict[tuple[str, float], StartPlan]:
 class StudyResult:
     """A study's searches and runs. Keys: (record, case) of a search and (record, case,
     intensity) of a run; in a speed study (record, case, speed) and (record, case, speed,
-    intensity), with the start plan of each (record, speed) in ``plans``."""
+    intensity), with the start plan of each (record, speed) in ``plans``. A study with variants
+    has beside the base's keys (record, case, variant name) and (record, case, variant name,
+    intensity), with the plan of each (record, variant name) in ``variant_plans``."""
     study: Study
     searches: dict[tuple, HuntFill]
     runs: dict[tuple, dict] = field(default_factory=dict)
@@ -741,6 +789,7 @@ class StudyResult:
     corrupt: list[tuple[Path, str]] = field(default_factory=list)  # (run folder, why), recomputed
     plans: dict[tuple[str, float], StartPlan] = field(default_factory=dict)
     line: Line | None = None                                       # speed studies: the bridge and car
+    variant_plans: dict = field(default_factory=dict)  # (record, variant name) -> variants.VariantPlan
 
     @property
     def failed(self) -> list[tuple[str, str, float, str]]:
@@ -750,8 +799,11 @@ class StudyResult:
 
 
 def case_label(key: tuple) -> str:
-    """The case of a search key, with its speed in a speed study: 'L', or 'L at 30 m/s'."""
-    return key[1] if len(key) < 3 else f"{key[1]} at {speed_label(key[2])} m/s"
+    """The case of a search key, with its speed in a speed study or its variant: 'L', 'L at
+    30 m/s', or "L of variant 'printed car'"."""
+    if len(key) < 3:
+        return key[1]
+    return f"{key[1]} of variant {key[2]!r}" if isinstance(key[2], str) else f"{key[1]} at {speed_label(key[2])} m/s"
 
 
 #: the displacement criteria: past either a wheel is off its rail (the DID reading stops there too)
@@ -904,17 +956,22 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
     lock.acquire()
     try:
         fingerprint = study_fingerprint(study)
-        line = plans = None
+        line = plans = variant_plans = None
         if study.speeds is not None:
             line = scenario_line(study)
             plans = start_plans(study, line)
+        if study.variants:
+            from orchestrator.variants import plan_variants
+
+            variant_plans = plan_variants(study)
         own_client = client is None
         own_cluster = None
         if own_client:
             client, own_cluster = make_client(study)
         lock.keep_folder()
         try:
-            result = _drive(study, client, fingerprint, progress, on_result, as_completed, plans, line)
+            result = _drive(study, client, fingerprint, progress, on_result, as_completed, plans, line,
+                            variant_plans)
         finally:
             if own_client:
                 client.close()
@@ -927,16 +984,19 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
 
 
 def search_keys(study: Study) -> list[tuple]:
-    """(record, case) of every search, or (record, case, speed) in a speed study."""
+    """(record, case) of every search, or (record, case, speed) in a speed study; then
+    (record, case, variant name) of every variant's."""
     if study.speeds is None:
-        return [(r.name, c) for r in study.records for c in study.cases]
-    return [(r.name, c, v) for r in study.records for c in study.cases for v in study.speeds]
+        keys = [(r.name, c) for r in study.records for c in study.cases]
+    else:
+        keys = [(r.name, c, v) for r in study.records for c in study.cases for v in study.speeds]
+    return keys + [(r.name, c, v.name) for v in study.variants for r in study.records for c in study.cases]
 
 
 def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, on_result, as_completed,
-           plans: dict | None = None, line: Line | None = None):
+           plans: dict | None = None, line: Line | None = None, variant_plans: dict | None = None):
     result = StudyResult(study, {k: HuntFill(**study.search) for k in search_keys(study)}, plans=plans or {},
-                         line=line)
+                         line=line, variant_plans=variant_plans or {})
     records = {r.name: r for r in study.records}
     bar = None
     if progress:
@@ -968,11 +1028,21 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
         if waits(key):
             return None
         search = result.searches[key]
-        speed = key[2] if len(key) > 2 else None
+        variant = key[2] if len(key) > 2 and isinstance(key[2], str) else None
+        speed = key[2] if len(key) > 2 and variant is None else None
         overrides = result.plans[(key[0], speed)].overrides if speed is not None else {}
         while (im := search.next_intensity()) is not None:
-            directory = run_directory(study, key[0], key[1], im, speed)
-            expected = fingerprint.run(key[0], overrides)
+            if variant is None:
+                directory = run_directory(study, key[0], key[1], im, speed)
+                expected = fingerprint.run(key[0], overrides)
+                task = RunTask(study.scenario, records[key[0]], key[1], im, directory, study.stop_time, study.step,
+                               study.did, expected, study.criterion, tuple(overrides.items()), study.transport)
+            else:
+                from orchestrator.variants import variant_task
+
+                task = variant_task(study, result.variant_plans[(key[0], variant)], fingerprint, records[key[0]],
+                                    key[1], im)
+                directory, expected = task.directory, task.fingerprint
             stored = stored_run(directory, expected)
             if stored.state == "ok":  # resume: no task for a finished run
                 finish(key, im, {k: v for k, v in stored.summary.items() if k in KEEP})
@@ -980,10 +1050,11 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
             if stored.state == "corrupt":
                 result.corrupt.append((directory, stored.why))
             elif stored.state == "stale":
-                result.recomputed[stored.why] = result.recomputed.get(stored.why, 0) + 1
-            task = RunTask(study.scenario, records[key[0]], key[1], im, directory, study.stop_time, study.step,
-                           study.did, expected, study.criterion, tuple(overrides.items()), study.transport)
+                why = stored.why if variant is None else f"variant {variant!r}: {stored.why}"
+                result.recomputed[why] = result.recomputed.get(why, 0) + 1
             label = key[1] if speed is None else f"{key[1]}-v{speed_label(speed)}"
+            if variant is not None:
+                label = f"{key[1]}-@{variant}"
             future = client.submit(simulate, task, key=f"ida-{key[0]}-{label}-{intensity_label(im)}", retries=3,
                                    pure=False)
             pending[future] = (key, im)
@@ -1170,13 +1241,20 @@ def statistics(rows: list[dict]) -> dict:
     return out
 
 
-def write_study_results(result: StudyResult, title: str | None = None) -> None:
+def write_study_results(result: StudyResult, title: str | None = None, sections: tuple[str, ...] = ()) -> None:
     """The study's outputs (README): Table 6, statistics, runs and plots; a speed study's in
-    :func:`write_speed_results`. ``title``: a first line of table6.md (a speed's folder)."""
+    :func:`write_speed_results`, a study with variants's in :func:`orchestrator.variants.write_results`
+    (which writes the base's through this function). ``title``: a first line of table6.md (a
+    speed's or a variant's folder); ``sections``: markdown sections added to report.md."""
     import csv
 
     if result.study.speeds is not None:
         write_speed_results(result)
+        return
+    if result.study.variants:
+        from orchestrator.variants import write_results
+
+        write_results(result)
         return
     out = result.study.output
     out.mkdir(parents=True, exist_ok=True)
@@ -1212,7 +1290,7 @@ def write_study_results(result: StudyResult, title: str | None = None) -> None:
     plot_study(result, rows, stats_)
     from orchestrator import study_report  # fragility, IDA curves, report.md; rewrites statistics.json
 
-    study_report.write(result, rows, stats_)
+    study_report.write(result, rows, stats_, sections=sections)
 
 
 # -- speed studies: results -----------------------------------------------------------------

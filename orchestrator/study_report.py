@@ -430,8 +430,9 @@ def plots_in(folder: Path) -> list[str]:
 
 
 def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dict, limit: float,
-                    date: str | None = None) -> str:
-    """report.md of a study (see the module's docstring)."""
+                    date: str | None = None, sections: tuple[str, ...] = ()) -> str:
+    """report.md of a study (see the module's docstring). ``sections``: markdown sections put
+    before the figures (a study's variants); a plot they embed is not repeated under Figures."""
     from orchestrator.ida import failure_text, outcome
 
     study = result.study
@@ -506,8 +507,13 @@ def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dic
         lines += [f"- {rec} {case}: {failure_text(pga, why)}" for rec, case, pga, why in result.failed]
     else:
         lines.append("None.")
+    for section in sections:
+        lines += ["", section.rstrip()]
     lines += ["", "## Figures", ""]
+    embedded = "\n".join(sections)
     for name in plots_in(out):
+        if f"]({name})" in embedded:
+            continue
         caption = CAPTIONS.get(name, name)
         lines += [f"### {caption}", "", f"![{caption}]({name})", ""]
     return "\n".join(lines).rstrip() + "\n"
@@ -524,10 +530,11 @@ def _jsonable(value):
     return value
 
 
-def write(result, rows: list[dict] | None = None, stats_: dict | None = None) -> dict:
+def write(result, rows: list[dict] | None = None, stats_: dict | None = None, sections: tuple[str, ...] = ()) -> dict:
     """Write the fragility, the IDA curves and report.md into the study folder, and statistics.json
     with the fragility merged in (``stats_``: the statistics write_study_results computed).
     Call it after the other plots are written: report.md embeds every plot of the folder.
+    ``sections``: markdown sections added to report.md (:func:`report_markdown`).
     Returns the fragility dict."""
     from orchestrator.ida import statistics, table
 
@@ -540,5 +547,5 @@ def write(result, rows: list[dict] | None = None, stats_: dict | None = None) ->
     limit = criterion_limit(result.study)
     plot_fragility(result, frag, out / "fragility.png")
     ida = plot_ida_curves(result, limit, out / "ida_curves.png")
-    (out / "report.md").write_text(report_markdown(result, rows, stats_, frag, ida, limit))
+    (out / "report.md").write_text(report_markdown(result, rows, stats_, frag, ida, limit, sections=sections))
     return frag
