@@ -481,7 +481,7 @@ def plot_tornado(result, rows: list[dict], path: Path) -> None:
             for n in names}
     order = sorted(names, key=lambda n: size[n])  # barh draws from the bottom: the largest on top
     spread = max([abs(x - 1.0) for x in ratio.values() if x is not None] + [0.02])
-    fig, axes = plt.subplots(1, len(study.cases), figsize=(5.2 * len(study.cases), 1.2 + 0.45 * len(names)),
+    fig, axes = plt.subplots(1, len(study.cases), figsize=(5.2 * len(study.cases), max(2.4, 1.2 + 0.45 * len(names))),
                              squeeze=False, sharey=True)
     for ax, case in zip(axes[0], study.cases):
         base = next(r["DIG_mean_g"] for r in rows if r["variant"] == BASE and r["case"] == case)
@@ -494,6 +494,7 @@ def plot_tornado(result, rows: list[dict], path: Path) -> None:
             ax.text(x, y, f" {x:.3f} " if x >= 1.0 else f" {x:.3f} ", va="center", ha="left" if x >= 1.0 else "right",
                     fontsize=8)
         ax.axvline(1.0, color="k", lw=1.2)
+        ax.text(1.0, 1.0, "base ", transform=ax.get_xaxis_transform(), ha="right", va="top", fontsize=7, color="0.3")
         ax.set_xlim(1.0 - 1.45 * spread, 1.0 + 1.45 * spread)
         ax.set_yticks(range(len(order)), [n if len(n) <= 40 else n[:37] + "..." for n in order], fontsize=8)
         ax.set_xlabel("mean DIG relative to the base")
