@@ -73,7 +73,7 @@ def test_the_variants_are_valid_study_variants(tmp_path):
     for _, _, lat, ver in t6.RECORDS:
         for f in (lat, ver):
             if f:
-                (records / f).write_text("0.01\n0.0 0.1\n0.01 -0.1\n0.02 0.05\n")  # two-column: time, g
+                (records / f).write_text("0.0 0.1\n0.01 -0.1\n0.02 0.05\n")  # two-column: time s, g
     paths = E._studies(tmp_path / "out", records, quick=False, workers=1, variants=E.VARIANTS)
     for p in paths:
         study = load_study(p)
