@@ -198,7 +198,8 @@ def make_parser() -> argparse.ArgumentParser:
                      help="folder of the paper's Table 4 records (e.g. ../shared/records): adds the Table 6 comparison")
     val.add_argument("--quick", action="store_true", help="shorter studies (fewer steps, coarser searches)")
     val.add_argument("--only", nargs="+", default=None, metavar="SECTION",
-                     help="run only these sections: closed_form bridge sine convergence table6")
+                     help="run only these sections: closed_form bridge sine convergence table6 envelope (the last two "
+                          "need --records; envelope takes about 30 min on 2 cores)")
     val.add_argument("--workers", type=int, default=None, help="IDA workers for table6 (default 1)")
     val.add_argument("--studies", type=Path, default=None,
                      help="keep the Table 6 studies in this folder and resume them there (default: inside the report)")

@@ -6,7 +6,9 @@ Sections (each a module of this package with ``run(out, quick) -> Section``):
 - ``bridge``: the bridge's frequencies measured on the built FMU against Figs. 7-8;
 - ``sine``: the Table 5 sine cases in the form of Figs. 11-13, plain track and bridge;
 - ``convergence``: peak responses and DIG from h to h/2;
-- ``table6``: the section 5 IDA on real records against Table 6 (only with ``--records``).
+- ``table6``: the section 5 IDA on real records against Table 6 (only with ``--records``);
+- ``envelope``: the same over study variants of what the paper leaves open, and whether Table 6
+  lies inside their range (only with ``--records``).
 
 A section that raises is reported as failed with its error (a software failure is never shown
 as a result). The report folder is new: an existing one is refused unless ``force``, and only a
@@ -25,7 +27,9 @@ from pathlib import Path
 
 from orchestrator.validation import Check, Section
 
-SECTIONS = ("closed_form", "bridge", "sine", "convergence", "table6")
+SECTIONS = ("closed_form", "bridge", "sine", "convergence", "table6", "envelope")
+#: the sections that run studies on a records folder (skipped without ``--records``)
+RECORD_SECTIONS = ("table6", "envelope")
 MARKER = ".quakerail-validation"
 REPO = Path(__file__).resolve().parents[2]
 
@@ -93,16 +97,16 @@ def run_sections(out: Path, names: tuple[str, ...], quick: bool, records: Path |
     folder of their own (resumed there: finished runs are not redone)."""
     sections = []
     for name in names:
-        if name == "table6" and records is None:
+        if name in RECORD_SECTIONS and records is None:
             continue
         log(f"validate: {name} ...")
         start = _dt.datetime.now()
         try:
             module = importlib.import_module(f"orchestrator.validation.{name}")
             sub = out / name
-            if name == "table6" and studies is not None:
-                sub = Path(studies)
-            if name == "table6":
+            if name in RECORD_SECTIONS and studies is not None:
+                sub = Path(studies) if name == "table6" else Path(studies) / name
+            if name in RECORD_SECTIONS:
                 section = module.run(sub, records=records, quick=quick, workers=workers)
             else:
                 section = module.run(sub, quick=quick)
