@@ -57,4 +57,12 @@ def bound_check(name: str, measured: float, *, upper: float | None = None, lower
     return Check(name, float(measured), ref, unit, ", ".join(parts), bool(ok), source)
 
 
-__all__ = ["Check", "Section", "relative_check", "bound_check"]
+def print_section(section: Section, width: int = 100) -> None:
+    """A section on the console: its text, then one line per check (name, model, reference, unit)."""
+    print(section.text, "\n")
+    for c in section.checks:
+        ref = "" if c.reference is None else f"{c.reference:.3f}"
+        print(f"{c.name:<{width}} {c.measured:8.3f} {ref:>8} {c.unit}")
+
+
+__all__ = ["Check", "Section", "relative_check", "bound_check", "print_section"]

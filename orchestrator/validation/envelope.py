@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.validation import Check, Section
+from orchestrator.validation import Check, Section, print_section
 from orchestrator.validation import table6 as t6
 
 SOURCE = t6.SOURCE
@@ -321,10 +321,7 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=None, help="dask workers (default 1)")
     args = parser.parse_args(argv)
     section = run(args.out, args.records, args.quick, args.workers)
-    print(section.text, "\n")
-    for c in section.checks:
-        ref = "" if c.reference is None else f"{c.reference:.3f}"
-        print(f"{c.name:<140} {c.measured:8.3f} {ref:>8} {c.unit}")
+    print_section(section, 140)
     return 0
 
 

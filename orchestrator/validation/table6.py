@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.ida import study_criteria
-from orchestrator.validation import Check, Section
+from orchestrator.validation import Check, Section, print_section
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCE = "Jin et al. 2016, Table 6"
@@ -353,10 +353,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     cars = None if args.car is None else (CARS if args.car == "both" else (args.car,))
     section = run(args.out, args.records, args.quick, args.workers, cars)
-    print(section.text, "\n")
-    for c in section.checks:
-        ref = "" if c.reference is None else f"{c.reference:.3f}"
-        print(f"{c.name:<100} {c.measured:8.3f} {ref:>8} {c.unit}")
+    print_section(section)
     return 0
 
 
