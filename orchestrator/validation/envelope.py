@@ -246,20 +246,23 @@ def run(out: Path, records: Path, quick: bool = False, workers: int | None = Non
                             f"{row['high']:.3f} g; the paper's value inside: {'yes' if row['inside'] else 'no'} "
                             f"(model column: the nearest, {row['nearest']})",
                             row["nearest_g"], row["paper"], "g", "", None, SOURCE))
+    every = [n for n in [BASE] + names if data[n]]
+    env_all = envelope_rows(data, every) if every else []
     ranked = sorted((ratio_rows[n]["closeness"], n) for n in passing)
     ranked_all = sorted((ratio_rows[n]["closeness"], n) for n in [BASE] + names if data[n])
-    summary = {"variants": ratio_rows, "passing": passing, "envelope": env,
+    summary = {"variants": ratio_rows, "passing": passing, "envelope": env, "envelope_all": env_all,
                "closest_passing": ranked[0][1] if ranked else None,
                "closest_any": ranked_all[0][1] if ranked_all else None,
                "paper": t6.PAPER_TABLE6}
     (out / "envelope.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     plots = [_plot(out, data, passing, names)]
-    text = _text(quick, summary, env)
+    text = _text(quick, summary, env, env_all)
     return Section("Table 6 inside the envelope of what the paper leaves open", tuple(checks), text, tuple(plots))
 
 
-def _text(quick: bool, summary: dict, env: list[dict]) -> str:
+def _text(quick: bool, summary: dict, env: list[dict], env_all: list[dict]) -> str:
     inside = sum(r["inside"] for r in env)
+    outside_all = [r["what"] for r in env_all if not r["inside"]]
     lines = [
         "The Table 6 studies of the section above (base scenario: default car, 2 % bridge damping, 30 m/s from "
         "x0 = 20.5 m, friction 0.3, either displacement criterion) repeated with each variant below, a named "
@@ -272,7 +275,9 @@ def _text(quick: bool, summary: dict, env: list[dict]) -> str:
         "",
         f"Variants that meet Table 5: {', '.join(summary['passing']) or 'none'}. Paper values inside their "
         f"range: {inside} of {len(env)}. Closest to the paper among them (mean |ln(ours / paper)| over every DIG "
-        f"and DID cell): {summary['closest_passing']}; among all variants: {summary['closest_any']}.",
+        f"and DID cell): {summary['closest_passing']}; among all variants: {summary['closest_any']}. Over all "
+        f"variants, the sine cases met or not, {len(env_all) - len(outside_all)} of {len(env_all)} paper values lie "
+        f"inside their range" + (f"; outside: {', '.join(outside_all)}." if outside_all else "."),
     ]
     return "\n".join(lines)
 
