@@ -6,6 +6,14 @@ slave's own variable table: every variable gets its SI unit (declared once in Un
 and description, outputs and calculated parameters are listed as InitialUnknowns, and the step
 size is declared fixed (Zhai's method is a fixed-step scheme). The GUID is derived from the
 sources' hash, and the hash is stored in the FMU, so an unchanged unit is not rebuilt.
+
+The build record (``resources/quakerail_build.json``) also lists the SHA-256 of every other
+member of the FMU as built (``"content"``). :func:`content_problem` compares an FMU's whole
+content with what this installed package builds: the members the build copies verbatim (the
+slave script, pythonfmu's files and binaries, the design file) against the installed files, the
+derived ones (modelDescription.xml, the modal analysis) against that record of a build from the
+installed sources. A shortcut around FMI (orchestrator/transport.py) is taken only for an FMU
+that passes, so that it runs exactly what the FMU holds.
 """
 from __future__ import annotations
 
@@ -18,6 +26,7 @@ import os
 import shutil
 import sys
 import tempfile
+import threading
 import tomllib
 import uuid
 import xml.etree.ElementTree as ET
@@ -136,6 +145,147 @@ def built_hash(fmu_path: Path) -> str | None:
         return None
 
 
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+#: (resolved path, size, mtime in ns) of an FMU file -> (member name -> SHA-256, build record or None)
+_CONTENT_CACHE: dict[tuple[str, int, int], tuple[dict[str, str], dict | None]] = {}
+_CONTENT_LOCK = threading.Lock()
+
+
+def fmu_members(fmu_path: Path | str) -> tuple[dict[str, str], dict | None]:
+    """(member name -> SHA-256 of its bytes, the build record or None) of an FMU archive: its
+    content, not the archive's bytes, so that zip timestamps and compression do not count.
+    Cached per file by (path, size, mtime): a study or a worker hashes each FMU once, and a
+    rewritten file is hashed again. Raises OSError or zipfile.BadZipFile for an unreadable file."""
+    path = Path(fmu_path).resolve()
+    stat = path.stat()
+    key = (str(path), stat.st_size, stat.st_mtime_ns)
+    with _CONTENT_LOCK:
+        hit = _CONTENT_CACHE.get(key)
+    if hit is not None:
+        return hit
+    members: dict[str, str] = {}
+    record = None
+    with zipfile.ZipFile(path) as zf:
+        for item in zf.infolist():
+            if item.is_dir():
+                continue
+            data = zf.read(item.filename)
+            members[item.filename] = _sha256(data)
+            if item.filename == BUILD_INFO:
+                try:
+                    record = json.loads(data)
+                except (json.JSONDecodeError, UnicodeDecodeError):
+                    record = None
+    with _CONTENT_LOCK:
+        for old in [k for k in _CONTENT_CACHE if k[0] == key[0]]:  # an older version of this file
+            del _CONTENT_CACHE[old]
+        _CONTENT_CACHE[key] = (members, record if isinstance(record, dict) else None)
+    return _CONTENT_CACHE[key]
+
+
+def content_hash(fmu_path: Path | str) -> str:
+    """SHA-256 over the names and hashes of every member of an FMU (:func:`fmu_members`): what
+    a run through it depends on, whoever built it."""
+    members, _ = fmu_members(fmu_path)
+    h = hashlib.sha256()
+    for name in sorted(members):
+        h.update(f"{name}\0{members[name]}\n".encode())
+    return h.hexdigest()
+
+
+def _pythonfmu_files() -> tuple[dict[str, str], dict[tuple[str, str], str]]:
+    """What pythonfmu's builder copies into every FMU from the installed pythonfmu: its Python
+    files (member name -> SHA-256) and its export binaries ((platform folder, suffix) -> SHA-256;
+    in the FMU they are named after the model identifier)."""
+    here = Path(pythonfmu.__file__).resolve().parent
+    files = {f"resources/pythonfmu/{f.name}": _sha256(f.read_bytes()) for f in sorted(here.glob("*.py"))}
+    binaries = {}
+    root = here / "resources" / "binaries"
+    for f in sorted(root.rglob("*")):
+        if f.is_file() and f.suffix in (".dll", ".so", ".dylib"):
+            binaries[(f.relative_to(root).parent.as_posix(), f.suffix)] = _sha256(f.read_bytes())
+    return files, binaries
+
+
+@functools.lru_cache(maxsize=64)
+def _installed(unit_name: str) -> tuple[str, dict[str, str], dict[tuple[str, str], str]] | None:
+    """For unit ``unit_name`` as the installed package builds it (computed once per process):
+    its source hash, the members its build copies verbatim (member name -> SHA-256) and the
+    export binaries; None for a unit this package does not build."""
+    unit = next((u for u in known_units() if u.name == unit_name), None)
+    return None if unit is None else _installed_build(unit)
+
+
+def _installed_build(unit: UnitBuild) -> tuple[str, dict[str, str], dict[tuple[str, str], str]]:
+    script = unit.script
+    files, binaries = _pythonfmu_files()
+    verbatim = {f"resources/{script.name}": _sha256(script.read_bytes()),
+                "resources/slavemodule.txt": _sha256(script.stem.encode()), **files}
+    for src, arcname in unit.resource_files:
+        verbatim[f"resources/{arcname}"] = _sha256(Path(src).read_bytes())
+    return source_hash(unit), verbatim, binaries
+
+
+def _expected(members: dict[str, str], recorded: dict[str, str], verbatim: dict[str, str],
+              binaries: dict[tuple[str, str], str]) -> dict[str, str]:
+    """The content an FMU should have: the build's record, with every member that the build
+    copies verbatim taken from the installed files (an export binary is matched by its folder
+    and suffix, its name being the model identifier's)."""
+    expected = {**recorded, **verbatim}
+    for name in [n for n in expected if n.startswith("binaries/")]:
+        del expected[name]
+    named = {(Path(n).parent.relative_to("binaries").as_posix(), Path(n).suffix): n
+             for n in (*members, *recorded) if n.startswith("binaries/")}
+    for (folder, suffix), digest in binaries.items():
+        expected[named.get((folder, suffix), f"binaries/{folder}/*{suffix}")] = digest
+    return expected
+
+
+def _list(names: list[str], limit: int = 3) -> str:
+    return ", ".join(names[:limit]) + (f" and {len(names) - limit} more" if len(names) > limit else "")
+
+
+def content_problem(fmu_path: Path | str, unit: UnitBuild | None = None) -> str | None:
+    """Why the FMU at ``fmu_path`` is not what this installed package builds (None: it is). The
+    FMU's whole content is compared: every member the build copies verbatim against the
+    installed file, every derived member against the build record of a build from the
+    installed sources; a member changed, added or missing is named. The FMU's hashes are cached
+    per file by (path, size, mtime) (:func:`fmu_members`), the installed package's once per
+    process (``unit`` given, as by the builder: computed now for that unit)."""
+    try:
+        members, record = fmu_members(fmu_path)
+    except (OSError, zipfile.BadZipFile) as exc:
+        return f"cannot be read ({getattr(exc, 'strerror', None) or exc})"
+    if record is None:
+        return "not built by quakerail"
+    if unit is not None:
+        installed = _installed_build(unit) if record.get("unit") == unit.name else None
+    else:
+        installed = _installed(str(record.get("unit")))
+    if installed is None:
+        return f"unit {record.get('unit')!r} is not one this package builds"
+    digest, verbatim, binaries = installed
+    if record.get("source_hash") != digest:
+        return "built from other sources than those installed (rebuild with `orchestrator build`)"
+    recorded = record.get("content")
+    if not isinstance(recorded, dict):
+        return "its build record lists no content (built by an older version; rebuild with `orchestrator build`)"
+    actual = {n: h for n, h in members.items() if n != BUILD_INFO}
+    expected = _expected(actual, recorded, verbatim, binaries)
+    changed = sorted(n for n in actual if n in expected and actual[n] != expected[n])
+    added = sorted(set(actual) - set(expected))
+    missing = sorted(set(expected) - set(actual))
+    if not (changed or added or missing):
+        return None
+    parts = ([f"{_list(changed)} changed"] if changed else []) + ([f"{_list(added)} added"] if added else []) \
+        + ([f"{_list(missing)} missing"] if missing else [])
+    return (f"its content differs from what the installed package builds: {', '.join(parts)}; rebuild with "
+            "`orchestrator build`")
+
+
 def _slave_table(unit: UnitBuild, resources: Path):
     """Instantiate the slave class as pythonfmu does at build time, and return its variable table."""
     module = importlib.import_module(unit.slave_module)
@@ -201,7 +351,7 @@ def build_unit(unit: UnitBuild, dest_dir: Path, force: bool = False) -> tuple[Pa
     dest_dir.mkdir(parents=True, exist_ok=True)
     target = dest_dir / f"{unit.name}.fmu"
     digest = source_hash(unit)
-    if not force and built_hash(target) == digest:
+    if not force and built_hash(target) == digest and content_problem(target, unit) is None:
         return target, False
     with tempfile.TemporaryDirectory(prefix=f"quakerail_{unit.name}_") as tmp:
         tmp_path = Path(tmp)
@@ -217,13 +367,17 @@ def build_unit(unit: UnitBuild, dest_dir: Path, force: bool = False) -> tuple[Pa
         table = _slave_table(unit, resources)
         guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"quakerail/{unit.name}/{digest}"))
         partial = tmp_path / "out.fmu"
+        content = {}
         with zipfile.ZipFile(raw) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
             for item in src.infolist():
                 data = src.read(item.filename)
                 if item.filename == "modelDescription.xml":
                     data = complete_model_description(data, table, guid)
                 dst.writestr(item, data)
-            info = {"unit": unit.name, "role": unit.role, "source_hash": digest, "slave_module": unit.slave_module}
+                if not item.is_dir():
+                    content[item.filename] = _sha256(data)
+            info = {"unit": unit.name, "role": unit.role, "source_hash": digest, "slave_module": unit.slave_module,
+                    "content": dict(sorted(content.items()))}
             dst.writestr(BUILD_INFO, json.dumps(info, indent=2))
         staged = dest_dir / f".{unit.name}.fmu.part"
         shutil.copyfile(partial, staged)

@@ -65,13 +65,15 @@ def _run(args: argparse.Namespace) -> int:
 
 #: ``orchestrator ida``: some searches stopped on a run that failed for a software reason
 EXIT_RUNS_FAILED = 4
+#: ``orchestrator ida``: the study lost its cluster (scheduler, or every worker) and stopped
+EXIT_CLUSTER_LOST = 5
 
 
 def _ida(args: argparse.Namespace) -> int:
     import dataclasses
 
     from orchestrator.config import ConfigError
-    from orchestrator.ida import StudyError, failure_text, load_study, run_study
+    from orchestrator.ida import ClusterLostError, StudyError, failure_text, load_study, run_study
 
     def refuse(message: str) -> int:
         print(f"orchestrator ida: error: {message}", file=sys.stderr)
@@ -93,6 +95,11 @@ def _ida(args: argparse.Namespace) -> int:
         result = run_study(study, progress=not args.quiet)
     except (StudyError, ConfigError) as exc:
         return refuse(str(exc))
+    except ClusterLostError as exc:  # no property of a run: nothing recorded, the finished runs kept
+        print(f"orchestrator ida: error: cluster lost: {exc.why}. The study stopped: {exc.finished} run(s) computed "
+              f"before and {exc.reused} stored run(s) reused are kept in their folders under {study.output}; no "
+              "outputs were written. Run the same command again, with a working cluster, to resume.", file=sys.stderr)
+        return EXIT_CLUSTER_LOST
     print((study.output / ("table6.md" if study.speeds is None else "speeds.md")).read_text())
     if study.variants:
         print((study.output / "variants.md").read_text())
@@ -103,6 +110,8 @@ def _ida(args: argparse.Namespace) -> int:
         print(f"{n} run{'s' if n != 1 else ''} recomputed: {why}")
     for folder, why in result.corrupt:
         print(f"orchestrator ida: corrupt run {folder}: {why}; recomputed", file=sys.stderr)
+    for note in result.fmu_notes:
+        print(f"orchestrator ida: {note}", file=sys.stderr)
     if result.failed:
         for rec, case, pga, why in result.failed:
             print(f"orchestrator ida: search {rec} {case} stopped: {failure_text(pga, why)}", file=sys.stderr)

@@ -5,8 +5,9 @@ hunt-and-fill search on the lateral PGA (:mod:`orchestrator.search`) for the int
 the car derails by the study's criterion. Every simulation is one task; its run directory (with
 summary.json and fingerprint.json) is written as it finishes, so an interrupted study resumes
 without redoing finished runs. A stored run is reused only if its summary is sound and its
-fingerprint (scenario content, FMU GUIDs, record file hashes, step, stop time and the package
-sources) matches the study's; otherwise it is recomputed, and the study says how many and why.
+fingerprint (scenario content, FMU GUIDs and whole content, the hashes of the record files and of
+every other file a run reads (:func:`input_files`), step, stop time and the package sources)
+matches the study's; otherwise it is recomputed, and the study says how many and why.
 One study runs at a time in a study folder (a lock file holding pid and host). A run that fails
 for a software reason (an exception, an FMU error other than a blow-up) is never counted as a
 derailment: it stops its search, and the outputs name it as a failed run. Results per record
@@ -66,10 +67,16 @@ STARTS = ("centred", "scenario")
 STRONG_MOTION = (0.05, 0.95)
 SUMMARY = "summary.json"
 FINGERPRINT = "fingerprint.json"
-FINGERPRINT_VERSION = 2  # 2: runs stop at the derailment; transport recorded
+FINGERPRINT_VERSION = 3  # 2: runs stop at the derailment; transport recorded; 3: FMU content, input files
 STUDY_LOCK = ".quakerail-study.lock"
 #: the scheduler must answer within this time (s): connect and identify
 SCHEDULER_TIMEOUT = 4.0
+#: default of [execution] no_worker_timeout (s): a study whose cluster has had no worker this long stops
+NO_WORKER_TIMEOUT = 120.0
+#: how often the study asks the scheduler how many workers it has (s), and after how long without
+#: one it says so on the console (s, or the timeout if shorter)
+WORKER_POLL = 1.0
+NO_WORKER_NOTICE = 10.0
 #: longest record name (bytes of UTF-8): it is a folder name
 RECORD_NAME_MAX = 200
 
@@ -77,6 +84,18 @@ RECORD_NAME_MAX = 200
 class StudyError(Exception):
     """The study cannot start: its folder is locked by another live study or unwritable, or the
     scheduler does not answer. The message names the path or address."""
+
+
+class ClusterLostError(Exception):
+    """The study lost its cluster while runs were pending: the connection to the scheduler, or
+    every worker for longer than the study's no_worker_timeout. Losing the cluster is no property
+    of a run: nothing is recorded for the pending runs, no outputs are written from the partial
+    study, and every finished run stays in its folder for the next start to reuse. ``finished``:
+    the runs this start computed; ``reused``: the stored runs it reused."""
+
+    def __init__(self, why: str, finished: int = 0, reused: int = 0):
+        super().__init__(why)
+        self.why, self.finished, self.reused = why, finished, reused
 
 
 class RunFailedError(ValueError):
@@ -141,6 +160,8 @@ class Study:
     #: [[variants]]: named sets of overrides, each run over every record and case beside the base
     #: (orchestrator/variants.py); () for a study of the scenario alone
     variants: tuple = ()
+    #: s: with runs pending and no worker on the cluster this long, the study says so and stops
+    no_worker_timeout: float = NO_WORKER_TIMEOUT
 
 
 def speed_label(speed: float) -> str:
@@ -298,7 +319,10 @@ def load_study(path: Path | str) -> Study:
     ex = check_table(raw.get("execution", {}), {"workers": _k((int,), 0, nonnegative=True),
                                                 "scheduler": _k((str,), ""),
                                                 "transport": _k((str,), "compiled", choices=("compiled", "in-process", "fmi"),
-                                                                doc="fmi: every run through FMI (fmpy)")},
+                                                                doc="fmi: every run through FMI (fmpy)"),
+                                                "no_worker_timeout": _k((float, int), NO_WORKER_TIMEOUT, positive=True,
+                                                                        doc="s without any worker on the cluster "
+                                                                            "before the study stops")},
                      f"{where} [execution]")
     config = load_config(scenario)  # the base scenario must be valid too, before any run
     variants = ()
@@ -313,7 +337,7 @@ def load_study(path: Path | str) -> Study:
     return Study(path, scenario, tuple(st["cases"]), st["criterion"], (base / st["output"]).resolve(),
                  tuple(records), se, ex["workers"] or (os.cpu_count() or 1), ex["scheduler"] or None,
                  st["stop_time"], st["step"], st["did"], speeds, start, ex["transport"], seed_lv=seed_lv,
-                 variants=variants)
+                 variants=variants, no_worker_timeout=float(ex["no_worker_timeout"]))
 
 
 # -- fingerprints: what a stored run depends on ---------------------------------------------
@@ -347,8 +371,81 @@ def source_hash(roots: list[Path] | None = None) -> str:
     return h.hexdigest()
 
 
+def input_files(config) -> dict[str, Path]:
+    """Every file a run of scenario ``config`` reads besides the scenario, the FMUs, the study's
+    record files and the package sources, by a label naming what it is: the measured track
+    irregularity (``track.irregularity.file``); any file a String parameter of an FMU names (the
+    value the master sets, else the parameter's start value in the modelDescription: an absolute
+    path, or one relative to the working folder); and, for FMUs built by quakerail (they read
+    them from the installed package), the car file of the vehicle and the contact's parameter
+    file with any measured wheel or rail profile file it names. The ground motion of the
+    scenario itself is not among them: a study replaces it with its record."""
+    from fmpy import read_model_description
+
+    from orchestrator.build import fmu_members
+    from subsystems.track_bridge import irregularity_parameters as irr
+
+    files: dict[str, Path] = {}
+    if config.irregularity.file is not None:
+        files["track.irregularity.file"] = Path(config.irregularity.file)
+    for role, unit in sorted(config.units.items()):
+        try:
+            variables = read_model_description(str(unit.fmu)).modelVariables
+            _, record = fmu_members(unit.fmu)
+        except Exception as exc:  # noqa: BLE001 - a bad FMU is a named input error
+            raise StudyError(f"{unit.fmu}: cannot read the FMU ({exc})") from None
+        for v in variables:
+            if v.type != "String" or v.causality != "parameter":
+                continue
+            value = v.start or ""
+            if role == "track_bridge" and v.name == irr.FILE_PARAMETER and config.irregularity.file is not None:
+                continue  # the master sets it to track.irregularity.file, listed above
+            if value.strip() and Path(value).is_file():
+                files[f"{role}.{v.name}"] = Path(value).resolve()
+        files.update(package_data_files((record or {}).get("role") if record else None))
+    return files
+
+
+def package_data_files(role: str | None) -> dict[str, Path]:
+    """The data files that this package's unit of ``role`` reads from the installed package at
+    instantiation (None: a foreign FMU, none): the vehicle's car file; the contact's parameter
+    file and the measured profile files its ``[profiles]`` names (a built-in profile is code)."""
+    if role == "vehicle":
+        from subsystems.vehicle import parameters
+
+        return {"vehicle car file": Path(parameters.DEFAULT_FILE)}
+    if role == "contact":
+        from subsystems.contact import parameters
+
+        files = {"contact parameter file": Path(parameters.DEFAULT_FILE)}
+        try:
+            choice = parameters.load_profile_choice(parameters.DEFAULT_FILE)
+        except Exception:  # noqa: BLE001 - the unit itself names a bad file when it starts
+            return files
+        for kind, name in (("wheel", choice.wheel), ("rail", choice.rail)):
+            known = parameters.WHEEL_CODES if kind == "wheel" else parameters.RAIL_CODES
+            if name not in known.values():
+                files[f"contact {kind} profile file"] = Path(name)
+        return files
+    return {}
+
+
+def _input_hashes(files: dict[str, Path]) -> dict[str, dict]:
+    """label -> {"path", "sha256"} of each input file (sha256 None for a file that cannot be read:
+    the run itself then names it)."""
+    out = {}
+    for label, path in sorted(files.items()):
+        try:
+            digest = _sha256(path)
+        except OSError:
+            digest = None
+        out[label] = {"path": str(path), "sha256": digest}
+    return out
+
+
 #: component of a fingerprint -> what a difference in it means
 CHANGES = {"version": "fingerprint format changed", "scenario": "scenario changed", "fmus": "FMUs changed",
+           "fmu_content": "FMU content changed", "inputs": "input file changed",
            "code": "code changed", "step": "step changed", "stop_time": "stop time changed",
            "record": "record file changed", "criterion": "criterion changed (it ends DID)",
            "vehicle": "running speed or start position changed", "overrides": "variant overrides changed"}
@@ -372,14 +469,21 @@ def study_fingerprint(study: Study) -> StudyFingerprint:
     """Everything the study's runs depend on, computed once per study (on the client)."""
     from fmpy import read_model_description
 
+    from orchestrator.build import content_hash
+
     config = load_config(study.scenario)
-    fmus = {}
+    fmus, content = {}, {}
     for role, unit in sorted(config.units.items()):
         try:
             fmus[role] = read_model_description(str(unit.fmu)).guid
         except Exception as exc:  # noqa: BLE001 - a bad FMU is a named input error
             raise StudyError(f"{unit.fmu}: cannot read the FMU's modelDescription ({exc})") from None
+        try:  # the whole archive's content: an edited resource changes no GUID
+            content[role] = content_hash(unit.fmu)
+        except Exception as exc:  # noqa: BLE001
+            raise StudyError(f"{unit.fmu}: cannot read the FMU ({exc})") from None
     common = {"version": FINGERPRINT_VERSION, "scenario": _sha256(study.scenario), "fmus": fmus,
+              "fmu_content": content, "inputs": _input_hashes(input_files(config)),
               "code": source_hash(), "step": study.step if study.step is not None else config.step,
               "stop_time": study.stop_time, "criterion": study.criterion, "stop_at": "derailment",
               "transport": study.transport}
@@ -402,11 +506,29 @@ def changes(stored: dict, expected: dict) -> str:
     keys = [k for k in CHANGES if stored.get(k) != expected.get(k)]
     keys += sorted(k for k in set(stored) | set(expected) if k not in CHANGES and stored.get(k) != expected.get(k))
     texts = [CHANGES.get(k, f"{k} changed") for k in keys]
+    for key in ("fmu_content", "inputs"):  # name which FMU, which file
+        if key in keys:
+            texts[keys.index(key)] += f" ({_entries_changed(stored.get(key), expected.get(key), key == 'inputs')})"
     if "overrides" in keys:  # a variant's parameters: name which, and how
         from orchestrator.variants import override_changes
 
         texts[keys.index("overrides")] += f" ({override_changes(stored.get('overrides'), expected.get('overrides'))})"
     return ", ".join(texts)
+
+
+def _entries_changed(stored: object, expected: object, files: bool) -> str:
+    """Which entries of a fingerprint's map differ: FMU roles, or input files with their paths."""
+    a = stored if isinstance(stored, dict) else {}
+    b = expected if isinstance(expected, dict) else {}
+    out = []
+    for k in sorted(set(a) | set(b)):
+        if a.get(k) == b.get(k):
+            continue
+        entry = b.get(k) if k in b else a.get(k)
+        where = f" {entry.get('path')}" if files and isinstance(entry, dict) else ""
+        state = "" if k in a and k in b else (" added" if k in b else " no longer read")
+        out.append(f"{k}{where}{state}")
+    return ", ".join(out)
 
 
 #: what a stored summary must hold to be used: key -> accepted types
@@ -533,6 +655,18 @@ KEEP = ("status", "message", "derailed", "exceedances", "max_uplift_m", "max_lat
         "pda_vertical_g", "pda_lateral_before_derailment_g", "pda_vertical_before_derailment_g",
         *(key.format(axis=axis) for key in list(DID_READINGS.values())[1:] for axis in ("lateral", "vertical")),
         "max_wheel_load_N", "retried", "record_pga_lateral_g", "record_pga_vertical_g")
+
+
+def kept(summary: dict) -> dict:
+    """What the study keeps of a run's summary: the KEEP keys and ``end_time_s``, the simulation
+    time the run reached (from its ``run`` entry; absent in a failed run's)."""
+    out = {k: v for k, v in summary.items() if k in KEEP}
+    end = (summary.get("run") or {}).get("end_time_s") if isinstance(summary.get("run"), dict) else None
+    if isinstance(end, (int, float)) and not isinstance(end, bool):
+        out["end_time_s"] = float(end)
+    return out
+
+
 #: files of a run folder (orchestrator.run, reports): a folder holding only these is a run's
 RUN_FILES = (SUMMARY, FINGERPRINT, "timeseries.csv")
 
@@ -585,7 +719,7 @@ def simulate(task: RunTask) -> dict:
 
     stored = stored_run(task.directory, task.fingerprint)
     if stored.state == "ok":  # finished before (a resumed study)
-        return {k: v for k, v in stored.summary.items() if k in KEEP}
+        return kept(stored.summary)
     try:
         _adopt(task.directory)
         config = load_config(task.scenario)
@@ -621,8 +755,12 @@ def simulate(task: RunTask) -> dict:
                           "verdict": list(study_criteria(task.criterion)), "step_s": config.step, "stop_at": config.stop_at,
                           "transport": config.transport, "vehicle_overrides": dict(task.overrides)}
         if task.variant is not None:  # which variant, its overrides and its start
-            summary["ida"].update(variant=task.variant["name"], overrides=task.variant["units"],
-                                  start=task.variant["start"])
+            start = dict(task.variant["start"])
+            if start.get("strong_motion_s"):  # centred: on the bridge through it as this run simulated it
+                start["on_bridge_through_strong_motion"] = on_bridge_as_run(
+                    start.get("on_bridge_through_strong_motion"),
+                    short_runs([kept(summary)], start["strong_motion_s"][1], task.criterion))
+            summary["ida"].update(variant=task.variant["name"], overrides=task.variant["units"], start=start)
         from orchestrator.reports import write_summary
 
         write_summary(task.directory / SUMMARY, summary)
@@ -633,7 +771,7 @@ def simulate(task: RunTask) -> dict:
             _write_json(task.directory / FINGERPRINT, task.fingerprint)
         except OSError:
             pass  # the result stands; without its fingerprint a resumed study recomputes it
-    return {k: v for k, v in summary.items() if k in KEEP}
+    return kept(summary)
 
 
 # -- speed studies: where the car starts -----------------------------------------------------
@@ -691,6 +829,39 @@ def on_bridge_through(x0: float, speed: float, window: tuple[float, float], brid
     return bool(x0 - car_length + speed * start >= 0.0 and x0 + speed * end <= bridge_length)
 
 
+def short_runs(runs, window_end: float, criterion: str) -> list[float]:
+    """The end times (s) of the runs that did not simulate the strong motion to its end
+    (``window_end``, s of simulation time): safe runs that stopped before it, by the study's or
+    the scenario's stop time or the car leaving the bridge. A derailed run counts as through (its
+    verdict is known where it stopped); a failed run has no verdict and is not counted. A stored
+    run without its end time is taken as through."""
+    ends = []
+    for run in runs:
+        end = run.get("end_time_s")
+        if end is None or outcome(run, criterion) != "safe":
+            continue
+        if end < window_end - 1e-9:
+            ends.append(float(end))
+    return sorted(ends)
+
+
+def on_bridge_as_run(planned: bool | None, short: list[float]) -> bool | None:
+    """Whether the car was on the bridge through the strong motion in what the runs simulated:
+    the plan's geometric flag (None: plain track) and no run cut short of the strong motion's
+    end (:func:`short_runs`)."""
+    if planned is None:
+        return None
+    return bool(planned and not short)
+
+
+def short_note(short: list[float], window_end: float) -> str:
+    """The note of a search whose safe runs ended before the strong motion did ('' if none)."""
+    if not short:
+        return ""
+    return (f"{len(short)} safe run(s) ended at {short[0]:.3g} s{' or later' if short[-1] != short[0] else ''}, "
+            f"before the strong motion's end at {window_end:.3g} s")
+
+
 @dataclass(frozen=True)
 class Line:
     """What the start rule reads of the scenario: the bridge, the car and the scenario's start."""
@@ -712,7 +883,9 @@ class StartPlan:
     speed: float                    # m/s
     x0: float                       # m, wheelset 1 at t = 0
     window: tuple[float, float]     # strong motion, s of simulation time (settle time included)
-    on_bridge: bool | None          # the whole car on the bridge through the window (None: plain track)
+    #: the whole car on the bridge through the window by the plan's geometry (None: plain track);
+    #: the outputs give it as the runs simulated it (on_bridge_as_run: not if a run stopped before)
+    on_bridge: bool | None
     held: bool = False              # 'centred' would start before the scenario's x0: held there
 
     @property
@@ -800,6 +973,7 @@ class StudyResult:
     plans: dict[tuple[str, float], StartPlan] = field(default_factory=dict)
     line: Line | None = None                                       # speed studies: the bridge and car
     variant_plans: dict = field(default_factory=dict)  # (record, variant name) -> variants.VariantPlan
+    fmu_notes: list[str] = field(default_factory=list)  # FMUs not reached as the transport asks (fmu_notes)
 
     @property
     def failed(self) -> list[tuple[str, str, float, str]]:
@@ -981,21 +1155,53 @@ class StudyLock:
         self.created_folder = None
 
 
-def run_study(study: Study, client=None, progress: bool = True, on_result=None) -> StudyResult:
+def fmu_notes(study: Study) -> list[str]:
+    """One line per unit whose FMU is not what this installed package builds (foreign, stale, or
+    changed after its build: orchestrator.build.content_problem), saying how its runs reach it:
+    through FMI instead of the study's transport, and then without the compiled loop for the
+    other units. Empty when every FMU is this package's own, current build."""
+    from orchestrator.build import content_problem
+
+    config = load_config(study.scenario)
+    problems = {role: content_problem(unit.fmu) for role, unit in sorted(config.units.items())}
+    notes = []
+    for role, why in problems.items():
+        if why is None:
+            continue
+        fmu = config.units[role].fmu
+        if study.transport == "fmi":
+            notes.append(f"the {role} FMU {fmu}: {why}")
+        else:
+            notes.append(f"the {role} FMU {fmu} runs through FMI, not {study.transport}: {why}")
+    if notes and study.transport == "compiled" and not all(problems.values()):
+        notes.append("the compiled loop is not used (it needs all three units in-process): the other units run "
+                     "in-process, step by step")
+    return notes
+
+
+def run_study(study: Study, client=None, progress: bool = True, on_result=None, notify=None) -> StudyResult:
     """Drive every search to its end, one dask task per run, resuming finished runs.
 
     ``client``: a dask.distributed Client (default: a LocalCluster on loopback, or the study's
     scheduler address). ``on_result(result)`` is called after each finished run (monitoring).
-    Raises StudyError before any run if the study folder is locked by a live study or
-    unwritable, or the scheduler does not answer."""
+    ``notify(message)`` tells the user what the study meets on its way (default: a line on
+    stderr): FMUs that run through FMI (:func:`fmu_notes`, also in ``result.fmu_notes`` and
+    report.md), a cluster without workers. Raises StudyError before any run if the study folder
+    is locked by a live study or unwritable, or the scheduler does not answer; ClusterLostError
+    when the cluster is lost with runs pending (the finished runs stay stored, no outputs are
+    written)."""
     from dask.distributed import as_completed
 
+    notify = notify or _notify
     if client is None:
         check_cluster_settings(study)
     lock = StudyLock(study.output)
     lock.acquire()
     try:
         fingerprint = study_fingerprint(study)
+        notes = fmu_notes(study)
+        for note in notes:
+            notify(note)
         line = plans = variant_plans = None
         if study.speeds is not None:
             line = scenario_line(study)
@@ -1011,12 +1217,13 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None) 
         lock.keep_folder()
         try:
             result = _drive(study, client, fingerprint, progress, on_result, as_completed, plans, line,
-                            variant_plans)
+                            variant_plans, notify)
         finally:
             if own_client:
                 client.close()
             if own_cluster is not None:
                 own_cluster.close()
+        result.fmu_notes = notes
         write_study_results(result)
     finally:
         lock.release()
@@ -1034,7 +1241,10 @@ def search_keys(study: Study) -> list[tuple]:
 
 
 def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, on_result, as_completed,
-           plans: dict | None = None, line: Line | None = None, variant_plans: dict | None = None):
+           plans: dict | None = None, line: Line | None = None, variant_plans: dict | None = None, notify=None):
+    """Submit, collect and follow up the runs of every search (see :func:`run_study`). Raises
+    ClusterLostError when the scheduler connection is lost or no worker is seen for the study's
+    no_worker_timeout: the pending runs are then no results of any kind."""
     result = StudyResult(study, {k: HuntFill(**study.search) for k in search_keys(study)}, plans=plans or {},
                          line=line, variant_plans=variant_plans or {})
     records = {r.name: r for r in study.records}
@@ -1085,7 +1295,7 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
                 directory, expected = task.directory, task.fingerprint
             stored = stored_run(directory, expected)
             if stored.state == "ok":  # resume: no task for a finished run
-                finish(key, im, {k: v for k, v in stored.summary.items() if k in KEEP})
+                finish(key, im, kept(stored.summary))
                 continue
             if stored.state == "corrupt":
                 result.corrupt.append((directory, stored.why))
@@ -1112,30 +1322,130 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
         if bar is not None:
             bar.update(1)
 
+    watch = None
     try:
         first = []
         for k in list(result.searches):
             future = launch(k)
             first += ([future] if future is not None else []) + release(k)
         queue = as_completed(first)
-        for future in queue:
-            key, im = pending.pop(future)
-            try:
-                summary = future.result()
-            except RunError as exc:  # the run raised (after the retries)
-                summary = failed(str(exc))
-            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the worker died running it
-                summary = failed(f"the task failed on the cluster: {type(exc).__name__}: {exc}")
-            finish(key, im, summary)
-            if on_result is not None:
-                on_result(result)
-            nxt = launch(key)
-            for f in ([nxt] if nxt is not None else []) + release(key):
-                queue.add(f)
+        if not queue.is_empty():
+            watch = ClusterWatch(client, study.no_worker_timeout, notify)
+        while not queue.is_empty():
+            batch = queue.next_batch(block=False) if queue.has_ready() else []
+            if not batch:
+                why = watch.problem()
+                if why is not None:
+                    raise ClusterLostError(why, result.submitted - len(pending), len(result.runs) - result.submitted
+                                           + len(pending))
+                time.sleep(POLL)
+                continue
+            for future in batch:
+                key, im = pending.pop(future)
+                if future.status == "cancelled":  # the study cancels nothing: the cluster dropped it
+                    pending[future] = (key, im)
+                    raise ClusterLostError(_cancelled(future, client), result.submitted - len(pending),
+                                           len(result.runs) - result.submitted + len(pending))
+                try:
+                    summary = future.result()
+                except RunError as exc:  # the run raised (after the retries)
+                    summary = failed(str(exc))
+                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the worker died running it
+                    summary = failed(f"the task failed on the cluster: {type(exc).__name__}: {exc}")
+                finish(key, im, summary)
+                if on_result is not None:
+                    on_result(result)
+                nxt = launch(key)
+                for f in ([nxt] if nxt is not None else []) + release(key):
+                    queue.add(f)
     finally:
+        if watch is not None:
+            watch.stop()
         if bar is not None:
             bar.close()
     return result
+
+
+#: s between two looks at the finished runs while none is ready
+POLL = 0.05
+
+
+def _notify(message: str) -> None:
+    """A study's notice on the console (stderr, a line of its own), whatever the progress bar."""
+    import sys
+
+    print(f"orchestrator ida: {message}", file=sys.stderr, flush=True)
+
+
+def _cancelled(future, client) -> str:
+    """Why the cluster dropped a run's task (the study cancels none): the scheduler connection lost."""
+    address = getattr(getattr(client, "scheduler", None), "address", None) or "?"
+    try:
+        future.result(timeout=0)
+        reason = ""
+    except BaseException as exc:  # noqa: BLE001 - CancelledError with the cluster's reason
+        reason = str(getattr(exc, "reason", "") or "")
+    return (f"the connection to the scheduler {address} was lost"
+            + (f" ({reason})" if reason else "") + "; the runs pending on it were dropped")
+
+
+class ClusterWatch:
+    """Watches the cluster while a study waits for its runs: every WORKER_POLL s a thread asks the
+    scheduler how many workers it has (the call may block while the scheduler is unreachable; the
+    study's loop never does). :meth:`problem` says why the study must stop: the client has lost
+    its scheduler for good, or no worker has been seen for ``timeout`` s. Once the cluster has been
+    without workers for NO_WORKER_NOTICE s (or the timeout, if shorter) it says so through
+    ``notify``."""
+
+    def __init__(self, client, timeout: float, notify=None):
+        import threading
+
+        self.client, self.timeout = client, float(timeout)
+        self.notify = notify or _notify
+        self.last_worker = time.monotonic()
+        self.workers: int | None = None
+        self.noticed = False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, name="quakerail-cluster-watch", daemon=True)
+        self._thread.start()
+
+    def _poll(self) -> None:
+        while True:
+            self._look()
+            if self._stop.wait(WORKER_POLL):
+                return
+
+    def _look(self) -> None:
+        if self.client.status != "running":
+            return
+        try:
+            info = self.client.scheduler_info(n_workers=1)
+            n = int(info.get("n_workers", len(info.get("workers") or ())))
+        except Exception:  # noqa: BLE001 - unreachable: no worker seen
+            return
+        self.workers = n
+        if n > 0:
+            self.last_worker = time.monotonic()
+            if self.noticed:
+                self.notify(f"{n} worker(s) on the cluster again; the study goes on")
+                self.noticed = False
+
+    def problem(self) -> str | None:
+        status = self.client.status
+        if status in ("closing", "closed", "failed"):
+            return f"the client lost its scheduler (client {status})"
+        idle = time.monotonic() - self.last_worker
+        if idle >= self.timeout:
+            return (f"no worker on the cluster for {self.timeout:g} s ([execution] no_worker_timeout); start workers "
+                    "for its scheduler, or give a longer no_worker_timeout")
+        if not self.noticed and idle >= min(NO_WORKER_NOTICE, self.timeout / 2):
+            self.noticed = True
+            self.notify(f"no worker on the cluster for {idle:.0f} s; the study stops if none connects within "
+                        f"{self.timeout:g} s")
+        return None
+
+    def stop(self) -> None:
+        self._stop.set()
 
 
 def check_cluster_settings(study: Study) -> None:
@@ -1433,7 +1743,8 @@ def speed_view(result: StudyResult, speed: float) -> StudyResult:
     study = dataclasses.replace(result.study, output=result.study.output / f"v{speed_label(speed)}", speeds=None,
                                 start=None)
     return StudyResult(study, {(k[0], k[1]): s for k, s in result.searches.items() if k[2] == speed},
-                       {(k[0], k[1], k[3]): v for k, v in result.runs.items() if k[2] == speed})
+                       {(k[0], k[1], k[3]): v for k, v in result.runs.items() if k[2] == speed},
+                       fmu_notes=result.fmu_notes)
 
 
 def _verdict(search: HuntFill, maximum: float) -> tuple[float | None, str]:
@@ -1447,9 +1758,11 @@ def _verdict(search: HuntFill, maximum: float) -> tuple[float | None, str]:
 
 def speed_table(result: StudyResult) -> list[dict]:
     """One row per record, case and speed of a speed study: DIG and DID (g), the start x0 (m), the
-    strong-motion window (s) and whether the car is on the bridge through it (None: plain track),
-    whether the rule 'centred' was held at the scenario's x0, and a note where there is no DIG (a
-    failed run, or no derailment up to the search's maximum)."""
+    strong-motion window (s) and whether the car was on the bridge through it in what the search's
+    runs simulated (the start plan's geometry, and no safe run stopped before the strong motion's
+    end: :func:`short_runs`; None: plain track), whether every run simulated the strong motion to
+    its end, whether the rule 'centred' was held at the scenario's x0, and a note where there is no
+    DIG (a failed run, or no derailment up to the search's maximum) or runs were cut short."""
     study = result.study
     rows = []
     for rec in study.records:
@@ -1459,10 +1772,15 @@ def speed_table(result: StudyResult) -> list[dict]:
                 dig, note = _verdict(result.searches[key], study.search["maximum"])
                 run = result.runs.get((*key, dig)) if dig is not None else None
                 plan = result.plans[(rec.name, v)]
+                short = short_runs([r for k, r in result.runs.items() if k[:3] == key], plan.window[1],
+                                   study.criterion)
+                if short:
+                    note = "; ".join(x for x in (note, short_note(short, plan.window[1])) if x)
                 rows.append({"record": rec.name, "case": case, "speed_m_s": v, "DIG_g": dig,
                              "DID_g": None if run is None else _pda(run, "lateral", study.did), "x0_m": plan.x0,
                              "strong_motion_start_s": plan.window[0], "strong_motion_end_s": plan.window[1],
-                             "on_bridge_through_strong_motion": plan.on_bridge, "start_held": plan.held,
+                             "on_bridge_through_strong_motion": on_bridge_as_run(plan.on_bridge, short),
+                             "simulated_through_strong_motion": not short, "start_held": plan.held,
                              "note": note})
     return rows
 
@@ -1520,6 +1838,8 @@ def write_speed_results(result: StudyResult) -> None:
     maximum = study.search["maximum"]
     line = result.line
     lines = [f"# DIG against running speed (criterion {study.criterion}, start rule '{study.start}')", ""]
+    if result.fmu_notes:
+        lines += ["FMUs:"] + [f"- {n}" for n in result.fmu_notes] + [""]
     if line is not None and line.n_spans > 0:
         x_c = (math.ceil(line.n_spans / 2) - 0.5) * line.span
         lines.append(f"Bridge {line.n_spans} x {line.span:g} m = {line.bridge_length:g} m; car {line.car_length:g} m "
@@ -1555,18 +1875,28 @@ def write_speed_results(result: StudyResult) -> None:
         text = "" if med is None else (f"> {maximum:g}" if med == math.inf else f"{med:.3f}")
         lines.append(f"| {m['case']} | {speed_label(m['speed_m_s'])} | {text} | {m['with_DIG']} | "
                      f"{m['above_maximum']} | {m['failed']} |")
-    off = sorted({(p.record, p.speed) for p in result.plans.values() if p.on_bridge is False})
+    off = sorted({(r["record"], r["speed_m_s"]) for r in rows if r["on_bridge_through_strong_motion"] is False})
     if off:
         lines.append(f"\nThe car is not on the bridge through the whole strong motion for {len(off)} of "
                      f"{len(result.plans)} record-speed pairs (its DIG there reflects a shorter exposure): "
                      + ", ".join(f"{rec} at {speed_label(v)} m/s" for rec, v in off) + ".")
+    cut = [r for r in rows if not r["simulated_through_strong_motion"]]
+    if cut:
+        lines.append(f"\n{len(cut)} search(es) have safe runs that stopped before the strong motion ended (the "
+                     "study's or the scenario's stop time, or the car leaving the bridge): their safe verdicts, and "
+                     "a DIG above them or 'no derailment', cover only part of the strong motion: "
+                     + ", ".join(f"{r['record']} {r['case']} at {speed_label(r['speed_m_s'])} m/s" for r in cut) + ".")
     if result.failed:
         lines.append(f"\n{len(result.failed)} search(es) stopped on a run that failed for a software reason (no DIG; "
                      "left out of the medians and dig_vs_speed.png; a rerun retries them):")
         lines += [f"- {rec} {case}: {failure_text(pga, why)}" for rec, case, pga, why in result.failed]
     (out / "speeds.md").write_text("\n".join(lines) + "\n")
+    def on_bridge(k, v):  # this run: the plan's geometry, and whether it simulated the strong motion through
+        plan = result.plans[(k[0], k[2])]
+        return on_bridge_as_run(plan.on_bridge, short_runs([v], plan.window[1], study.criterion))
+
     runs = [{"record": k[0], "case": k[1], "speed_m_s": k[2], "x0_m": result.plans[(k[0], k[2])].x0, "pga_g": k[3],
-             "on_bridge_through_strong_motion": result.plans[(k[0], k[2])].on_bridge,
+             "on_bridge_through_strong_motion": on_bridge(k, v),
              "outcome": outcome(v, study.criterion), **v}
             for k, v in sorted(result.runs.items())]
     (out / "runs.json").write_text(json.dumps(runs, indent=2) + "\n")

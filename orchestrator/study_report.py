@@ -496,6 +496,10 @@ def report_markdown(result, rows: list[dict], stats_: dict, frag: dict, ida: dic
              "- search (hunt and fill on the lateral PGA): " + ", ".join(f"{k} {v:g} g" for k, v in s.items()),
              f"- runs: {len(outcomes)} ({outcomes.count('derailed')} derailed, {outcomes.count('safe')} safe, "
              f"{outcomes.count('failed')} failed)", ""]
+    notes = getattr(result, "fmu_notes", None) or []
+    if notes:
+        lines += ["## FMUs", "", f"Not every unit is this package's own current build (transport {study.transport}); "
+                  "the numbers are those of the FMU that ran:", ""] + [f"- {n}" for n in notes] + [""]
     lines += ["## Derailment intensities (Table 6)", "",
               "DIG: lateral PGA at derailment (g); DID: peak deck acceleration beneath the car up to the derailment "
               "(g); Ir = 1 - DIG(L+V)/DIG(L). An empty DIG: no derailment up to the search maximum "

@@ -5,41 +5,28 @@ compiled loop with the master's exchange and observers.
 
 The in-process path skips the FMI C layer and fmpy's ctypes calls; the slave class, its
 resources and therefore every number are the FMU's own (tests/test_transport.py checks that a
-run gives the same values bitwise). A foreign FMU, or one built from other sources than those
-installed, always runs through FMI: the summary says which transport each unit used and why.
+run gives the same values bitwise). That holds only for an FMU whose whole content is what this
+installed package builds (orchestrator.build.content_problem: the slave script, pythonfmu's files
+and binaries and the resources, not only the build record): a foreign FMU, one built from other
+sources than those installed, or one whose content was changed after its build always runs
+through FMI, and the summary says which transport each unit used and why.
 """
 from __future__ import annotations
 
-import functools
-import json
-import zipfile
 from pathlib import Path
 
-from orchestrator.build import BUILD_INFO, known_units, source_hash
+from orchestrator.build import content_problem
 from orchestrator.fmi import FmuUnit
 
 TRANSPORTS = ("fmi", "in-process", "compiled")
 
 
-@functools.lru_cache(maxsize=64)
-def _current_hashes() -> dict[str, str]:
-    return {u.name: source_hash(u) for u in known_units()}
-
-
 def in_process_problem(path: Path | str) -> str | None:
     """Why the FMU at ``path`` cannot run in-process (None: it can): it was not built by this
-    package, or not from the sources installed now."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            info = json.loads(zf.read(BUILD_INFO))
-    except (OSError, KeyError, zipfile.BadZipFile, json.JSONDecodeError):
-        return "not built by quakerail"
-    current = _current_hashes().get(str(info.get("unit")))
-    if current is None:
-        return f"unit {info.get('unit')!r} is not one this package builds"
-    if current != info.get("source_hash"):
-        return "built from other sources than those installed (rebuild with `orchestrator build`)"
-    return None
+    package, or its content is not what the installed package builds (other sources, or a member
+    changed after the build). Cheap after the first call per FMU file and process: the FMU's
+    hashes are cached by (path, size, mtime)."""
+    return content_problem(path)
 
 
 def unit_factory(transport: str):

@@ -236,7 +236,8 @@ class VariantPlan:
     start: str                           # 'scenario' or 'centred'
     x0: float | None = None              # centred: wheelset 1 at t = 0 (m)
     window: tuple[float, float] | None = None  # centred: the strong motion (s of simulation time)
-    on_bridge: bool | None = None        # centred: the whole car on the bridge through it (None: plain track)
+    on_bridge: bool | None = None        # centred: the whole car on the bridge through it by the geometry (None:
+                                         # plain track); as the runs simulated it: on_bridge_as_run
     held: bool = False                   # centred: held at the scenario's x0
 
     def task_entry(self) -> dict:
@@ -312,7 +313,7 @@ def base_view(result):
     """The base's searches and runs as a study without variants (its outputs are as today's)."""
     study = dataclasses.replace(result.study, variants=())
     return ida.StudyResult(study, {k: s for k, s in result.searches.items() if len(k) == 2},
-                           {k: r for k, r in result.runs.items() if len(k) == 3})
+                           {k: r for k, r in result.runs.items() if len(k) == 3}, fmu_notes=result.fmu_notes)
 
 
 def variant_view(result, name: str):
@@ -320,7 +321,18 @@ def variant_view(result, name: str):
     (record, case, intensity)), writing into ``variants/<name>/``."""
     study = dataclasses.replace(result.study, output=folder(result.study, name), variants=())
     return ida.StudyResult(study, {k[:2]: s for k, s in result.searches.items() if len(k) == 3 and k[2] == name},
-                           {(k[0], k[1], k[3]): r for k, r in result.runs.items() if len(k) == 4 and k[2] == name})
+                           {(k[0], k[1], k[3]): r for k, r in result.runs.items() if len(k) == 4 and k[2] == name},
+                           fmu_notes=result.fmu_notes)
+
+
+def on_bridge_as_run(view, plan: VariantPlan, criterion: str) -> bool | None:
+    """Whether the car of a centred variant's record was on the bridge through the strong motion
+    in what its runs (``view``: the variant's, any case) simulated: the plan's geometry, and no safe
+    run stopped before the strong motion's end (:func:`orchestrator.ida.short_runs`)."""
+    if plan.window is None:
+        return plan.on_bridge
+    runs = [r for k, r in view.runs.items() if k[0] == plan.record]
+    return ida.on_bridge_as_run(plan.on_bridge, ida.short_runs(runs, plan.window[1], criterion))
 
 
 def _median(values: list[float]) -> float | None:
@@ -359,8 +371,9 @@ def suite_rows(views: list[tuple[str, object]], plans: dict | None = None) -> li
             row.update(counts)
             mine = [plans[(rec.name, label)] for rec in view.study.records if (rec.name, label) in plans]
             row["start"] = mine[0].start if mine else "scenario"
-            row["not_on_bridge_through_strong_motion"] = (sum(p.on_bridge is False for p in mine)
-                                                          if row["start"] == "centred" else None)
+            row["not_on_bridge_through_strong_motion"] = (
+                sum(on_bridge_as_run(view, p, view.study.criterion) is False for p in mine)
+                if row["start"] == "centred" else None)
             for r in tables[label]:
                 row[f"DIG_g[{r['record']}]"] = r.get(f"DIG_{tag}_g")
                 row[f"DID_g[{r['record']}]"] = r.get(f"DID_{tag}_g")
@@ -434,18 +447,29 @@ def markdown(result, rows: list[dict], plans: dict) -> str:
                   "Wheelset 1 passes the middle of the bridge's middle span at the midpoint of the record's strong "
                   "motion (as a speed study's start 'centred'), never before the scenario's x0 (held).", "",
                   "| variant | record | x0 (m) | strong motion (s) | on bridge through it |", "|---|---|---|---|---|"]
+        off, cut = [], []
         for v in centred:
+            view = variant_view(result, v.name)
             for rec in study.records:
                 p = plans[(rec.name, v.name)]
-                flag = "n/a (plain track)" if p.on_bridge is None else _cell(p.on_bridge)
+                flag = on_bridge_as_run(view, p, study.criterion)
+                short = ida.short_runs([r for k, r in view.runs.items() if k[0] == rec.name], p.window[1],
+                                       study.criterion)
+                if flag is False:
+                    off.append((v.name, rec.name))
+                if short:
+                    cut.append(f"{rec.name} in {v.name!r}: {ida.short_note(short, p.window[1])}")
                 lines.append(f"| {_cell(v.name)} | {_cell(rec.name)} | {p.x0:.1f}{' (held)' if p.held else ''} | "
-                             f"{p.window[0]:.2f}-{p.window[1]:.2f} | {flag} |")
-        off = [(v.name, rec.name) for v in centred for rec in study.records
-               if plans[(rec.name, v.name)].on_bridge is False]
+                             f"{p.window[0]:.2f}-{p.window[1]:.2f} | "
+                             f"{'n/a (plain track)' if flag is None else _cell(flag)} |")
         if off:
             lines.append(f"\nThe car is not on the bridge through the whole strong motion for {len(off)} variant-record "
                          "pair(s) (their DIG reflects a shorter exposure): "
                          + ", ".join(f"{rec} in {name!r}" for name, rec in off) + ".")
+        if cut:
+            lines.append("\nSafe runs that stopped before the strong motion ended (the study's or the scenario's stop "
+                         "time, or the car leaving the bridge; their safe verdicts cover only part of it): "
+                         + "; ".join(_cell(c) for c in cut) + ".")
     failed = result.failed
     if failed:
         lines += ["", f"{len(failed)} search(es) stopped on a run that failed for a software reason (no DIG; left out "
