@@ -371,7 +371,7 @@ def source_hash(roots: list[Path] | None = None) -> str:
     return h.hexdigest()
 
 
-def input_files(config) -> dict[str, Path]:
+def input_files(config, descriptions: dict | None = None) -> dict[str, Path]:
     """Every file a run of scenario ``config`` reads besides the scenario, the FMUs, the study's
     record files and the package sources, by a label naming what it is: the measured track
     irregularity (``track.irregularity.file``); any file a String parameter of an FMU names (the
@@ -379,7 +379,8 @@ def input_files(config) -> dict[str, Path]:
     path, or one relative to the working folder); and, for FMUs built by quakerail (they read
     them from the installed package), the car file of the vehicle and the contact's parameter
     file with any measured wheel or rail profile file it names. The ground motion of the
-    scenario itself is not among them: a study replaces it with its record."""
+    scenario itself is not among them: a study replaces it with its record. ``descriptions``:
+    role -> the FMU's modelDescription, if read already."""
     from fmpy import read_model_description
 
     from orchestrator.build import fmu_members
@@ -390,7 +391,8 @@ def input_files(config) -> dict[str, Path]:
         files["track.irregularity.file"] = Path(config.irregularity.file)
     for role, unit in sorted(config.units.items()):
         try:
-            variables = read_model_description(str(unit.fmu)).modelVariables
+            md = (descriptions or {}).get(role) or read_model_description(str(unit.fmu))
+            variables = md.modelVariables
             _, record = fmu_members(unit.fmu)
         except Exception as exc:  # noqa: BLE001 - a bad FMU is a named input error
             raise StudyError(f"{unit.fmu}: cannot read the FMU ({exc})") from None
@@ -430,17 +432,21 @@ def package_data_files(role: str | None) -> dict[str, Path]:
     return {}
 
 
-def _input_hashes(files: dict[str, Path]) -> dict[str, dict]:
-    """label -> {"path", "sha256"} of each input file (sha256 None for a file that cannot be read:
-    the run itself then names it)."""
+def _input_hashes(files: dict[str, Path]) -> dict[str, str | None]:
+    """label -> SHA-256 of each input file (None for a file that cannot be read: the run itself
+    then names it). Content only, as for the scenario and the records: a study moved with its
+    inputs keeps its runs (the paths are kept apart, under INPUT_PATHS, for the messages)."""
     out = {}
     for label, path in sorted(files.items()):
         try:
-            digest = _sha256(path)
+            out[label] = _sha256(path)
         except OSError:
-            digest = None
-        out[label] = {"path": str(path), "sha256": digest}
+            out[label] = None
     return out
+
+
+#: the fingerprint's label -> path of each input file: shown in the reasons, never compared
+INPUT_PATHS = "input_paths"
 
 
 #: component of a fingerprint -> what a difference in it means
@@ -472,18 +478,20 @@ def study_fingerprint(study: Study) -> StudyFingerprint:
     from orchestrator.build import content_hash
 
     config = load_config(study.scenario)
-    fmus, content = {}, {}
+    fmus, content, descriptions = {}, {}, {}
     for role, unit in sorted(config.units.items()):
         try:
-            fmus[role] = read_model_description(str(unit.fmu)).guid
+            descriptions[role] = read_model_description(str(unit.fmu))
+            fmus[role] = descriptions[role].guid
         except Exception as exc:  # noqa: BLE001 - a bad FMU is a named input error
             raise StudyError(f"{unit.fmu}: cannot read the FMU's modelDescription ({exc})") from None
         try:  # the whole archive's content: an edited resource changes no GUID
             content[role] = content_hash(unit.fmu)
         except Exception as exc:  # noqa: BLE001
             raise StudyError(f"{unit.fmu}: cannot read the FMU ({exc})") from None
+    files = input_files(config, descriptions)
     common = {"version": FINGERPRINT_VERSION, "scenario": _sha256(study.scenario), "fmus": fmus,
-              "fmu_content": content, "inputs": _input_hashes(input_files(config)),
+              "fmu_content": content, "inputs": _input_hashes(files), INPUT_PATHS: {k: str(v) for k, v in sorted(files.items())},
               "code": source_hash(), "step": study.step if study.step is not None else config.step,
               "stop_time": study.stop_time, "criterion": study.criterion, "stop_at": "derailment",
               "transport": study.transport}
@@ -504,11 +512,13 @@ def study_fingerprint(study: Study) -> StudyFingerprint:
 def changes(stored: dict, expected: dict) -> str:
     """Why a stored fingerprint differs from the expected one ('' if it does not)."""
     keys = [k for k in CHANGES if stored.get(k) != expected.get(k)]
-    keys += sorted(k for k in set(stored) | set(expected) if k not in CHANGES and stored.get(k) != expected.get(k))
+    keys += sorted(k for k in set(stored) | set(expected)
+                   if k not in CHANGES and k != INPUT_PATHS and stored.get(k) != expected.get(k))
     texts = [CHANGES.get(k, f"{k} changed") for k in keys]
     for key in ("fmu_content", "inputs"):  # name which FMU, which file
         if key in keys:
-            texts[keys.index(key)] += f" ({_entries_changed(stored.get(key), expected.get(key), key == 'inputs')})"
+            paths = {**(stored.get(INPUT_PATHS) or {}), **(expected.get(INPUT_PATHS) or {})} if key == "inputs" else {}
+            texts[keys.index(key)] += f" ({_entries_changed(stored.get(key), expected.get(key), paths)})"
     if "overrides" in keys:  # a variant's parameters: name which, and how
         from orchestrator.variants import override_changes
 
@@ -516,16 +526,16 @@ def changes(stored: dict, expected: dict) -> str:
     return ", ".join(texts)
 
 
-def _entries_changed(stored: object, expected: object, files: bool) -> str:
-    """Which entries of a fingerprint's map differ: FMU roles, or input files with their paths."""
+def _entries_changed(stored: object, expected: object, paths: dict) -> str:
+    """Which entries of a fingerprint's map differ: FMU roles, or input files (with their
+    ``paths``, label -> path)."""
     a = stored if isinstance(stored, dict) else {}
     b = expected if isinstance(expected, dict) else {}
     out = []
     for k in sorted(set(a) | set(b)):
         if a.get(k) == b.get(k):
             continue
-        entry = b.get(k) if k in b else a.get(k)
-        where = f" {entry.get('path')}" if files and isinstance(entry, dict) else ""
+        where = f" {paths[k]}" if isinstance(paths, dict) and k in paths else ""
         state = "" if k in a and k in b else (" added" if k in b else " no longer read")
         out.append(f"{k}{where}{state}")
     return ", ".join(out)
