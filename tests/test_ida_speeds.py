@@ -259,6 +259,89 @@ def test_speed_tables_and_plot_on_planted_searches(tmp_path):
     assert {(r["record"], r["speed_m_s"], r["x0_m"]) for r in runs} >= {(a, 30.0, 434.0), (b, 97.0, 367.0)}
 
 
+def _planted(end: float, derails_at: float | None = None, derail_time: float = 0.25) -> callable:
+    """A planted run summary at ``im``: safe, simulated to ``end`` s; derailed at ``derail_time``
+    from ``derails_at`` g."""
+    def run(im: float) -> dict:
+        derails = derails_at is not None and im >= derails_at - 1e-9
+        return {"status": "completed", "message": "", "exceedances": {"uplift": {"time_s": derail_time}} if derails
+                else {}, "max_uplift_m": 0.03 if derails else 0.01, "pga_lateral_g": im, "pga_vertical_g": 0.0,
+                "pda_lateral_g": im, "pda_vertical_g": 0.0, "end_time_s": derail_time if derails else end}
+    return run
+
+
+@needs_fmus
+def test_on_bridge_flag_follows_what_the_runs_simulated(tmp_path):
+    """Strong motion 0.17-0.99 s, every plan on the bridge by its geometry. A's runs ended at 0.3 s
+    (a stop time), all safe up to 0.9 g: not on the bridge through the strong motion as simulated,
+    and its 'no derailment' says the runs ended early. B's ran to 1.0 s: on it. C derails from
+    0.6 g at 0.25 s, but its safe run at 0.3 g ended at 0.3 s: not through. A derailed run counts
+    as through (its verdict is known where it stopped). A centred variant's flag follows its runs
+    the same way, over both cases."""
+    from orchestrator import variants as V
+    from orchestrator.ida import StartPlan, StudyResult, on_bridge_as_run, short_runs, speed_table
+    from orchestrator.search import HuntFill
+
+    study = load_study(write_study(tmp_path, "running_speeds = [30.0]"))
+    study = dataclasses.replace(study, records=study.records + (dataclasses.replace(study.records[0], name="C"),))
+    a, b, c = (r.name for r in study.records)
+    window = (0.17, 0.99)
+    result = StudyResult(study, {}, plans={(r, 30.0): StartPlan(r, 30.0, 400.0, window, True) for r in (a, b, c)},
+                         line=Line(30, 32.0, 20.5, 20.5, 0.0))
+    for rec, planted in ((a, _planted(0.3)), (b, _planted(1.0)), (c, _planted(0.3, derails_at=0.6))):
+        search = HuntFill(**study.search)
+        while (im := search.next_intensity()) is not None:
+            result.runs[(rec, "L", 30.0, im)] = planted(im)
+            search.report(im, ida.outcome(result.runs[(rec, "L", 30.0, im)], study.criterion) == "derailed")
+        result.searches[(rec, "L", 30.0)] = search
+    rows = {r["record"]: r for r in speed_table(result)}
+    assert [rows[r]["on_bridge_through_strong_motion"] for r in (a, b, c)] == [False, True, False]
+    assert [rows[r]["simulated_through_strong_motion"] for r in (a, b, c)] == [False, True, False]
+    assert rows[a]["DIG_g"] is None and rows[a]["note"] == (
+        "no derailment up to 0.9 g; 3 safe run(s) ended at 0.3 s, before the strong motion's end at 0.99 s")
+    assert rows[b]["note"] == "no derailment up to 0.9 g"
+    assert rows[c]["DIG_g"] == pytest.approx(0.6)
+    assert rows[c]["note"] == "1 safe run(s) ended at 0.3 s, before the strong motion's end at 0.99 s"
+    assert short_runs([_planted(0.3, derails_at=0.3)(0.3)], 0.99, "either") == []  # derailed: through
+    assert on_bridge_as_run(None, [0.3]) is None  # plain track: no flag (the note still says it)
+
+    variant = V.VariantPlan("v", a, {}, "centred", 400.0, window, True)
+    view = StudyResult(study, {}, {(a, "L", 0.3): _planted(1.0)(0.3), (a, "L+V", 0.3): _planted(0.3)(0.3)})
+    assert V.on_bridge_as_run(view, variant, study.criterion) is False
+    view.runs[(a, "L+V", 0.3)] = _planted(1.0)(0.3)
+    assert V.on_bridge_as_run(view, variant, study.criterion) is True
+
+
+@needs_fmus
+@pytest.mark.slow
+def test_speed_study_cut_by_its_stop_time_says_the_car_was_not_through(tmp_path, monkeypatch, capsys):
+    """`orchestrator ida` on a 1 s record at 30 m/s with [study] stop_time = 0.3 s: the start plan
+    puts the car on the bridge through the strong motion (0.17-0.99 s of S00), but every run ends
+    at 0.3 s: speeds.md says 'no', that the safe runs ended before the strong motion did, and the
+    runs say it in runs.json."""
+    from dask.distributed import Client
+
+    monkeypatch.setattr(ida, "make_client", lambda study: (Client(processes=False, n_workers=1, threads_per_worker=1,
+                                                                  dashboard_address=None), None))
+    path = write_study(tmp_path, "running_speeds = [30.0]\nstop_time = 0.3")
+    path.write_text(path.read_text().replace("count = 2\nduration = 2.0", "count = 1\nduration = 1.0"))
+    study = load_study(path)
+    t5, t95 = strong_motion_window(study.records[0].ground_motion())
+    assert t5 < 0.3 < t95
+    assert main(["ida", str(path), "--quiet"]) == 0
+    capsys.readouterr()
+    with (study.output / "speeds.csv").open() as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert row["on_bridge_through_strong_motion"] == "False" and row["simulated_through_strong_motion"] == "False"
+    md = (study.output / "speeds.md").read_text()
+    line = next(x for x in md.splitlines() if x.startswith(f"| {study.records[0].name} | L | 30 |"))
+    assert "| no | " in line and f"ended at 0.3 s, before the strong motion's end at {t95:.3g} s" in line, line
+    assert "have safe runs that stopped before the strong motion ended" in md
+    runs = json.loads((study.output / "runs.json").read_text())
+    assert runs and all(r["end_time_s"] == pytest.approx(0.3) for r in runs if r["outcome"] == "safe")
+    assert all(r["on_bridge_through_strong_motion"] is False for r in runs if r["outcome"] == "safe")
+
+
 # -- one small speed study ------------------------------------------------------------------
 @needs_fmus
 @pytest.mark.slow
