@@ -96,9 +96,9 @@ def _ida(args: argparse.Namespace) -> int:
     except (StudyError, ConfigError) as exc:
         return refuse(str(exc))
     except ClusterLostError as exc:  # no property of a run: nothing recorded, the finished runs kept
-        print(f"orchestrator ida: error: cluster lost: {exc.why}. The study stopped: {exc.finished} run(s) computed "
-              f"before and {exc.reused} stored run(s) reused are kept in their folders under {study.output}; no "
-              "outputs were written. Run the same command again, with a working cluster, to resume.", file=sys.stderr)
+        print(f"orchestrator ida: error: cluster lost: {exc.why}. The study stopped; no outputs were written; its "
+              f"{exc.stored} finished run(s) stay stored under {study.output}. Run the same command again, with a "
+              "working cluster, to resume.", file=sys.stderr)
         return EXIT_CLUSTER_LOST
     print((study.output / ("table6.md" if study.speeds is None else "speeds.md")).read_text())
     if study.variants:

@@ -91,11 +91,13 @@ class ClusterLostError(Exception):
     every worker for longer than the study's no_worker_timeout. Losing the cluster is no property
     of a run: nothing is recorded for the pending runs, no outputs are written from the partial
     study, and every finished run stays in its folder for the next start to reuse. ``finished``:
-    the runs this start computed; ``reused``: the stored runs it reused."""
+    the runs whose results this start collected; ``reused``: the stored runs it reused;
+    ``stored``: the run summaries in the study folder (set by :func:`run_study`)."""
 
     def __init__(self, why: str, finished: int = 0, reused: int = 0):
         super().__init__(why)
         self.why, self.finished, self.reused = why, finished, reused
+        self.stored: int | None = None  # run summaries in the study folder when it stopped
 
 
 class RunFailedError(ValueError):
@@ -1226,13 +1228,18 @@ def run_study(study: Study, client=None, progress: bool = True, on_result=None, 
             client, own_cluster = make_client(study)
         lock.keep_folder()
         try:
-            result = _drive(study, client, fingerprint, progress, on_result, as_completed, plans, line,
-                            variant_plans, notify)
-        finally:
-            if own_client:
-                client.close()
-            if own_cluster is not None:
-                own_cluster.close()
+            with _quiet_abandoned_gathers():
+                try:
+                    result = _drive(study, client, fingerprint, progress, on_result, as_completed, plans, line,
+                                    variant_plans, notify)
+                finally:
+                    if own_client:
+                        client.close()
+                    if own_cluster is not None:
+                        own_cluster.close()
+        except ClusterLostError as exc:
+            exc.stored = sum(1 for _ in study.output.rglob(SUMMARY))
+            raise
         result.fmu_notes = notes
         write_study_results(result)
     finally:
@@ -1346,22 +1353,26 @@ def _drive(study: Study, client, fingerprint: StudyFingerprint, progress: bool, 
             if not batch:
                 why = watch.problem()
                 if why is not None:
-                    raise ClusterLostError(why, result.submitted - len(pending), len(result.runs) - result.submitted
-                                           + len(pending))
+                    done = result.submitted - len(pending)
+                    raise ClusterLostError(why, done, len(result.runs) - done)
                 time.sleep(POLL)
                 continue
             for future in batch:
-                key, im = pending.pop(future)
-                if future.status == "cancelled":  # the study cancels nothing: the cluster dropped it
-                    pending[future] = (key, im)
-                    raise ClusterLostError(_cancelled(future, client), result.submitted - len(pending),
-                                           len(result.runs) - result.submitted + len(pending))
+                key, im = pending[future]
+
+                def lost(why: str) -> ClusterLostError:
+                    done = result.submitted - len(pending)
+                    return ClusterLostError(why, done, len(result.runs) - done)
+
                 try:
-                    summary = future.result()
+                    summary = _result(future, watch, client)
+                except _Lost as exc:
+                    raise lost(str(exc)) from None
                 except RunError as exc:  # the run raised (after the retries)
                     summary = failed(str(exc))
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the worker died running it
                     summary = failed(f"the task failed on the cluster: {type(exc).__name__}: {exc}")
+                del pending[future]
                 finish(key, im, summary)
                 if on_result is not None:
                     on_result(result)
@@ -1385,6 +1396,67 @@ def _notify(message: str) -> None:
     import sys
 
     print(f"orchestrator ida: {message}", file=sys.stderr, flush=True)
+
+
+class _AbandonedWork:
+    """A logging filter: drops the tracebacks that dask's client logs for the work a study gives
+    up on when its cluster is lost: a gather abandoned with its worker (AllExit, reported by
+    asyncio once the future is released) and the reconnection to a dead scheduler, cancelled when
+    the study closes its client (CancelledError). The study says what happened in its own words."""
+
+    def filter(self, record) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        return type(exc).__name__ not in ("AllExit", "CancelledError")
+
+
+#: the loggers that report a study's abandoned work (see _AbandonedWork)
+_QUIETED = ("asyncio", "distributed.client", "distributed.utils")
+
+
+class _quiet_abandoned_gathers:
+    """While a study drives its runs and closes its client: _AbandonedWork on the _QUIETED loggers."""
+
+    def __enter__(self):
+        import logging
+
+        self.filter = _AbandonedWork()
+        for name in _QUIETED:
+            logging.getLogger(name).addFilter(self.filter)
+
+    def __exit__(self, *exc):
+        import gc
+        import logging
+
+        gc.collect()  # the abandoned tasks report while the filter is on
+        for name in _QUIETED:
+            logging.getLogger(name).removeFilter(self.filter)
+
+
+class _Lost(Exception):
+    """The cluster lost a run's task (see :func:`_result`); the message says how."""
+
+
+def _result(future, watch: "ClusterWatch", client):
+    """The result of a finished run's task. Its result may still be lost with its worker (the
+    scheduler then computes it again): the wait is in steps of WORKER_POLL s with the cluster
+    watched in between, so that a cluster without workers stops the study. Raises _Lost when the
+    cluster dropped the task (cancelled: the study cancels none) or is gone, else what the task
+    raised."""
+    while True:
+        if future.status == "cancelled":
+            raise _Lost(_cancelled(future, client))
+        try:
+            return future.result(timeout=WORKER_POLL)
+        except TimeoutError:
+            if future.status in ("finished", "error"):  # the task's own TimeoutError
+                raise
+        except BaseException:
+            if future.status == "cancelled":
+                raise _Lost(_cancelled(future, client)) from None
+            raise
+        why = watch.problem()
+        if why is not None:
+            raise _Lost(why)
 
 
 def _cancelled(future, client) -> str:
@@ -1448,9 +1520,10 @@ class ClusterWatch:
         if idle >= self.timeout:
             return (f"no worker on the cluster for {self.timeout:g} s ([execution] no_worker_timeout); start workers "
                     "for its scheduler, or give a longer no_worker_timeout")
-        if not self.noticed and idle >= min(NO_WORKER_NOTICE, self.timeout / 2):
+        notice = min(NO_WORKER_NOTICE, self.timeout / 2)
+        if not self.noticed and idle >= notice:
             self.noticed = True
-            self.notify(f"no worker on the cluster for {idle:.0f} s; the study stops if none connects within "
+            self.notify(f"no worker on the cluster for {notice:g} s; the study stops if none connects within "
                         f"{self.timeout:g} s")
         return None
 

@@ -3,7 +3,10 @@
 A scheduler and two workers are started as separate processes with ``dask scheduler`` and
 ``dask worker`` on loopback, the way they would be started on several machines; a tiny study is
 run against them with ``orchestrator ida --scheduler tcp://...`` and, in another study folder, on
-a LocalCluster (``--workers 2``): both exit 0 and write the same table6.csv.
+a LocalCluster (``--workers 2``): both exit 0 and write the same table6.csv. A lost cluster: with its only worker killed, then with
+its scheduler killed, the study stops with exit 5, saying which, records nothing for the lost
+tasks and writes no outputs; it then resumes on a working cluster from every stored run. A
+scheduler without workers (in this process) stops a study at its no_worker_timeout.
 
 Every process is started in a session of its own, so that teardown (terminate, then kill after a
 timeout) reaches its children too (a worker's nanny and the worker it spawns, a LocalCluster's
@@ -11,6 +14,7 @@ workers), whether the test passed or not, and checks that none of them is left.
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -255,3 +259,161 @@ def test_study_on_a_cli_started_cluster_gives_the_local_cluster_table(cli_cluste
     assert dig[0] == dig[1]
     assert set(dig[0]) == {(r, "DIG_L_g") for r, _ in dig[0]} and len(dig[0]) == 2, dig[0]
     assert tables[0].read_bytes() == tables[1].read_bytes()
+
+
+# -- a lost cluster --------------------------------------------------------------------------
+@contextlib.contextmanager
+def processes(folder: Path, workers: int):
+    """A scheduler and ``workers`` single-thread workers as their own ``dask`` processes on
+    loopback; yields (address, {name: Popen}) so that a test can kill them. Always torn down;
+    a process group left behind after teardown fails the test."""
+    dask = BIN / "dask"
+    if not dask.is_file():
+        pytest.skip(f"no dask command-line tool beside {sys.executable}")
+    folder.mkdir(parents=True)
+    scheduler_file = folder / "scheduler.json"
+    procs: dict[str, subprocess.Popen] = {}
+    logs: dict[str, Path] = {}
+    try:
+        logs["scheduler"] = folder / "scheduler.log"
+        procs["scheduler"] = start([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file",
+                                    scheduler_file, "--no-dashboard", "--idle-timeout", "120s"], logs["scheduler"])
+        deadline = time.monotonic() + START_TIMEOUT
+        while not scheduler_file.is_file():
+            if procs["scheduler"].poll() is not None or time.monotonic() > deadline:
+                pytest.fail(f"dask scheduler did not start:\n{tail(logs['scheduler'])}")
+            time.sleep(0.1)
+        for k in range(workers):
+            name = f"worker{k}"
+            logs[name] = folder / f"{name}.log"
+            procs[name] = start([dask, "worker", "--scheduler-file", scheduler_file, "--nworkers", "1", "--nthreads",
+                                 "1", "--no-dashboard", "--host", "127.0.0.1", "--local-directory", folder / name,
+                                 "--death-timeout", "30s"], logs[name])
+        deadline = time.monotonic() + START_TIMEOUT
+        while sum("Starting established connection" in tail(logs[n], 200) or "Registered to" in tail(logs[n], 200)
+                  for n in procs if n != "scheduler") < workers:
+            if time.monotonic() > deadline:
+                pytest.fail("dask workers did not connect:\n" + "\n".join(tail(log) for log in logs.values()))
+            time.sleep(0.2)
+        yield json.loads(scheduler_file.read_text())["address"], procs
+    finally:
+        left = stop([(n, p) for n, p in procs.items() if n != "scheduler"])
+        left += stop([(n, p) for n, p in procs.items() if n == "scheduler"])
+        stray = [m for m in left if "after SIGKILL" in m]
+        assert not stray, "; ".join(stray)
+
+
+def kill(proc: subprocess.Popen) -> None:
+    """SIGKILL a process group: a machine that goes away, no goodbye."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait(timeout=STOP_TIMEOUT)
+
+
+def ida_until_a_run_is_stored(study: Path, *options: str) -> tuple[subprocess.Popen, Path]:
+    """``orchestrator ida`` started in the background; returns once its first run is stored."""
+    log = study.parent / "orchestrator.log"
+    proc = start([BIN / "orchestrator", "ida", study, "--quiet", *options], log)
+    deadline = time.monotonic() + STUDY_TIMEOUT
+    while not list((study.parent / "out" / "runs").rglob("summary.json")):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            stop([("orchestrator ida", proc)])
+            pytest.fail(f"orchestrator ida stored no run (exit {proc.poll()}):\n{tail(log)}")
+        time.sleep(0.05)
+    return proc, log
+
+
+def finish(proc: subprocess.Popen, log: Path, within: float) -> tuple[int, str]:
+    """The exit status and output of a background ``orchestrator ida``, which must end within ``within`` s."""
+    try:
+        proc.wait(timeout=within)
+    except subprocess.TimeoutExpired:
+        stop([("orchestrator ida", proc)])
+        pytest.fail(f"orchestrator ida did not stop within {within:g} s:\n{tail(log)}")
+    return proc.returncode, log.read_text(errors="replace")
+
+
+def stored(study: Path) -> dict[Path, int]:
+    """Every stored run of the study: its summary.json -> mtime (ns)."""
+    return {p: p.stat().st_mtime_ns for p in (study.parent / "out" / "runs").rglob("summary.json")}
+
+
+@pytest.mark.slow
+def test_a_lost_cluster_stops_the_study_which_then_resumes(tmp_path, built_fmus):
+    """With every worker killed, `orchestrator ida --scheduler` says there is no worker, stops
+    after the study's no_worker_timeout and exits 5; with the scheduler killed it says the
+    connection was lost and exits 5. Neither records a run for the lost tasks nor writes outputs
+    from the partial study; every finished run stays, and the study then resumes on a working
+    cluster, reusing them."""
+    from orchestrator.cli import EXIT_CLUSTER_LOST
+
+    study = write_study(tmp_path / "study", built_fmus)
+    study.write_text(study.read_text() + "[execution]\nno_worker_timeout = 6\n")
+    out = study.parent / "out"
+
+    with processes(tmp_path / "cluster1", 1) as (address, procs):
+        proc, log = ida_until_a_run_is_stored(study, "--scheduler", address)
+        kill(procs["worker0"])
+        killed = time.monotonic()
+        status, text = finish(proc, log, 60.0)
+    assert status == EXIT_CLUSTER_LOST, text
+    assert time.monotonic() - killed >= 6.0 - 1.0
+    assert "orchestrator ida: no worker on the cluster for 3 s; the study stops if none connects within 6 s" in text
+    assert ("orchestrator ida: error: cluster lost: no worker on the cluster for 6 s ([execution] no_worker_timeout)"
+            in text), text
+    assert "Traceback" not in text and not (out / "table6.csv").exists() and not (out / "runs.json").exists()
+    kept = stored(study)
+    assert kept
+
+    with processes(tmp_path / "cluster2", 1) as (address, procs):
+        before = set(stored(study))
+        log = study.parent / "orchestrator.log"
+        proc = start([BIN / "orchestrator", "ida", study, "--quiet", "--scheduler", address], log)
+        deadline = time.monotonic() + STUDY_TIMEOUT
+        while set(stored(study)) == before:  # one more run stored, then the scheduler goes away
+            if proc.poll() is not None or time.monotonic() > deadline:
+                pytest.fail(f"orchestrator ida stored no new run (exit {proc.poll()}):\n{tail(log)}")
+            time.sleep(0.05)
+        kill(procs["scheduler"])
+        status, text = finish(proc, log, 60.0)
+        kill(procs["worker0"])  # the cluster is gone: its orphaned worker too
+    assert status == EXIT_CLUSTER_LOST, text
+    assert re.search(r"orchestrator ida: error: cluster lost: the connection to the scheduler tcp://127\.0\.0\.1:\d+ "
+                     r"was lost", text), text
+    assert "software" not in text and "Traceback" not in text and not (out / "table6.csv").exists()
+    kept = stored(study)
+    assert set(kept) > before
+
+    status, text = run_ida(study, "--workers", "1")  # resumes: every stored run reused as it is
+    assert status == 0, text
+    assert "recomputed" not in text and "corrupt" not in text, text
+    assert all(p.stat().st_mtime_ns == t for p, t in kept.items())
+    computed = int(re.search(r"(\d+) runs? computed", text).group(1))
+    assert computed == len(stored(study)) - len(kept)
+    assert len(digs(out / "table6.csv")) == 2
+
+
+def test_a_cluster_without_workers_stops_the_study_within_its_timeout(tmp_path, built_fmus):
+    """A scheduler that never gets a worker (in this process): the study says so after half its
+    no_worker_timeout, stops at the timeout with ClusterLostError, records no run, writes no
+    outputs and leaves no lock, so that it can start again."""
+    import dataclasses
+
+    from distributed import Client, LocalCluster
+
+    from orchestrator.ida import STUDY_LOCK, ClusterLostError, load_study, run_study
+
+    study = dataclasses.replace(load_study(write_study(tmp_path / "study", built_fmus)), no_worker_timeout=1.0)
+    said = []
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster, Client(cluster) as client:
+        started = time.monotonic()
+        with pytest.raises(ClusterLostError, match=r"^no worker on the cluster for 1 s \(\[execution\] "
+                                                   r"no_worker_timeout\)") as lost:
+            run_study(study, client=client, progress=False, notify=said.append)
+        waited = time.monotonic() - started
+    assert 1.0 <= waited < 8.0, waited
+    assert said == ["no worker on the cluster for 0.5 s; the study stops if none connects within 1 s"]
+    assert lost.value.stored == 0 and lost.value.finished == 0
+    assert sorted(p.name for p in study.output.iterdir()) == [] and not (study.output / STUDY_LOCK).exists()
