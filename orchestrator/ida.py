@@ -10,7 +10,10 @@ every other file a run reads (:func:`input_files`), step, stop time and the pack
 matches the study's; otherwise it is recomputed, and the study says how many and why.
 One study runs at a time in a study folder (a lock file holding pid and host). A run that fails
 for a software reason (an exception, an FMU error other than a blow-up) is never counted as a
-derailment: it stops its search, and the outputs name it as a failed run. Results per record
+derailment: it stops its search, and the outputs name it as a failed run. Losing the cluster (the
+scheduler connection, or every worker for the study's no_worker_timeout) is no property of a
+run: the study stops with ClusterLostError, records nothing for the pending runs, writes no
+outputs, and resumes from the stored runs when started again. Results per record
 and case: DIG (PGA at derailment), DID (peak deck acceleration beneath the car at derailment)
 and Ir = 1 - DIG(L+V)/DIG(L) (Jin et al. 2016, eq 24); per suite the statistics of the paper's
 Table 6 and Figs. 18-23.

@@ -1,9 +1,11 @@
 """A unit's slave class driven directly in this process, with the same API as :class:`FmuUnit`.
 
 Used to show that a run through the FMUs gives the same numbers as the same slave classes
-called in-process (and to debug a unit without FMI in between). The slave class and its
-resources are taken from the FMU itself (``resources/quakerail_build.json``), so both paths run
-exactly the same design.
+called in-process (and to debug a unit without FMI in between). The resources are the FMU's
+own; the slave class is the installed module that the FMU's build record
+(``resources/quakerail_build.json``) names. orchestrator.transport uses this path only for an FMU
+whose whole content is what the installed package builds (orchestrator.build.content_problem),
+so that both paths run exactly the same code and design.
 """
 from __future__ import annotations
 
