@@ -496,7 +496,8 @@ def study_fingerprint(study: Study) -> StudyFingerprint:
             raise StudyError(f"{unit.fmu}: cannot read the FMU ({exc})") from None
     files = input_files(config, descriptions)
     common = {"version": FINGERPRINT_VERSION, "scenario": _sha256(study.scenario), "fmus": fmus,
-              "fmu_content": content, "inputs": _input_hashes(files), INPUT_PATHS: {k: str(v) for k, v in sorted(files.items())},
+              "fmu_content": content, "inputs": _input_hashes(files),
+              INPUT_PATHS: {k: str(v) for k, v in sorted(files.items())},
               "code": source_hash(), "step": study.step if study.step is not None else config.step,
               "stop_time": study.stop_time, "criterion": study.criterion, "stop_at": "derailment",
               "transport": study.transport}

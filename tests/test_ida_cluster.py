@@ -3,10 +3,12 @@
 A scheduler and two workers are started as separate processes with ``dask scheduler`` and
 ``dask worker`` on loopback, the way they would be started on several machines; a tiny study is
 run against them with ``orchestrator ida --scheduler tcp://...`` and, in another study folder, on
-a LocalCluster (``--workers 2``): both exit 0 and write the same table6.csv. A lost cluster: with its only worker killed, then with
-its scheduler killed, the study stops with exit 5, saying which, records nothing for the lost
-tasks and writes no outputs; it then resumes on a working cluster from every stored run. A
-scheduler without workers (in this process) stops a study at its no_worker_timeout.
+a LocalCluster (``--workers 2``): both exit 0 and write the same table6.csv.
+
+A lost cluster: with its only worker killed, then with its scheduler killed, the study stops with
+exit 5, saying which, records nothing for the lost tasks and writes no outputs; it then resumes
+on a working cluster from every stored run. A scheduler without workers (in this process) stops
+a study at its no_worker_timeout.
 
 Every process is started in a session of its own, so that teardown (terminate, then kill after a
 timeout) reaches its children too (a worker's nanny and the worker it spawns, a LocalCluster's
@@ -289,12 +291,13 @@ def processes(folder: Path, workers: int):
             procs[name] = start([dask, "worker", "--scheduler-file", scheduler_file, "--nworkers", "1", "--nthreads",
                                  "1", "--no-dashboard", "--host", "127.0.0.1", "--local-directory", folder / name,
                                  "--death-timeout", "30s"], logs[name])
-        deadline = time.monotonic() + START_TIMEOUT
-        while sum("Starting established connection" in tail(logs[n], 200) or "Registered to" in tail(logs[n], 200)
-                  for n in procs if n != "scheduler") < workers:
-            if time.monotonic() > deadline:
+        from distributed import Client
+
+        with Client(scheduler_file=str(scheduler_file), timeout=START_TIMEOUT) as client:
+            try:
+                client.wait_for_workers(workers, timeout=START_TIMEOUT)
+            except TimeoutError:
                 pytest.fail("dask workers did not connect:\n" + "\n".join(tail(log) for log in logs.values()))
-            time.sleep(0.2)
         yield json.loads(scheduler_file.read_text())["address"], procs
     finally:
         left = stop([(n, p) for n, p in procs.items() if n != "scheduler"])

@@ -109,7 +109,8 @@ def test_each_file_a_run_reads_recomputes_its_runs_when_it_changes(tmp_path, bui
             for role, name in (("vehicle", "vehicle"), ("track_bridge", "track_bridge_ground"), ("contact", "contact"))}
     car = Path(shutil.copy(vehicle_parameters.DEFAULT_FILE, tmp_path / "car.toml"))
     contact = tmp_path / "contact.toml"
-    contact.write_text(Path(contact_parameters.DEFAULT_FILE).read_text().replace('wheel = "LMA"', 'wheel = "wheel.txt"'))
+    text = Path(contact_parameters.DEFAULT_FILE).read_text()
+    contact.write_text(text.replace('wheel = "LMA"', 'wheel = "wheel.txt"'))
     wheel = tmp_path / "wheel.txt"
     wheel.write_text("# measured wheel profile, y z (mm)\n0 0\n10 0.1\n")
     # where this package's units read their data files from (the installed package's own files)
