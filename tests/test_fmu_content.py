@@ -206,24 +206,21 @@ def test_fmu_notes_name_each_unit_off_its_transport(built_fmus, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_study_with_a_stale_fmu_says_so_on_the_console_and_in_its_report(built_fmus, tmp_path, monkeypatch, capsys):
-    from dask.distributed import Client
-
-    from orchestrator import ida
-    from orchestrator.cli import main
-
-    monkeypatch.setattr(ida, "make_client", lambda study: (Client(processes=False, n_workers=1, threads_per_worker=1,
-                                                                  dashboard_address=None), None))
+def test_a_study_with_a_stale_fmu_says_so_on_the_console_and_in_its_report(built_fmus, tmp_path):
+    """`orchestrator ida` (its own process, one local worker) on a vehicle FMU with a member added
+    after its build: the note as the study starts and with its results, report.md's section FMUs,
+    and every run's summary on FMI with the reason."""
     stale = copy_fmu(built_fmus["vehicle"], tmp_path / "vehicle.fmu", add={"resources/notes.txt": b"n\n"})
     path = study_with(tmp_path / "study", built_fmus, stale)
-    assert main(["ida", str(path), "--quiet"]) == 0
-    err = capsys.readouterr().err
-    note = (f"orchestrator ida: the vehicle FMU {stale} runs through FMI, not compiled: its content differs from "
-            "what the installed package builds: resources/notes.txt added; rebuild with `orchestrator build`")
-    assert err.count(note) == 2, err  # as the study starts, and with its results
+    proc = subprocess.run([str(BIN / "orchestrator"), "ida", str(path), "--quiet", "--workers", "1"],
+                          capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    note = (f"the vehicle FMU {stale} runs through FMI, not compiled: its content differs from what the installed "
+            "package builds: resources/notes.txt added; rebuild with `orchestrator build`")
+    assert proc.stderr.count(f"orchestrator ida: {note}\n") == 2, proc.stderr  # as it starts, and with the results
     report = (tmp_path / "study" / "out" / "report.md").read_text()
     assert "## FMUs\n\nNot every unit is this package's own current build (transport compiled)" in report
-    assert f"\n- {note.split('orchestrator ida: ')[1]}\n- the compiled loop is not used" in report
+    assert f"\n- {note}\n- the compiled loop is not used" in report
     summaries = list((tmp_path / "study" / "out" / "runs").rglob("summary.json"))
     assert summaries and all(json.loads(s.read_text())["fmus"]["vehicle"]["transport"].startswith("fmi (its content")
                              for s in summaries)

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.config import ConfigError
-from orchestrator.ida import load_study, run_directory, run_study
+from orchestrator.ida import load_study, run_directory, run_study, study_criteria
 
 
 def write_study(tmp_path: Path, built: dict, output: str, extra: str = "") -> Path:
@@ -98,7 +98,7 @@ def test_study_completes_with_table_and_plots(one_worker):
     for (record, case, pga), _ in result.runs.items():
         summary = json.loads((run_directory(study, record, case, pga) / "summary.json").read_text())
         assert summary["ida"]["stop_at"] == "derailment" and summary["ida"]["transport"] == "compiled"
-        assert summary["ida"]["verdict"] == [study.criterion] and summary["ida"]["pga_g"] == pga
+        assert summary["ida"]["verdict"] == list(study_criteria(study.criterion)) and summary["ida"]["pga_g"] == pga
         assert summary["record_pga_lateral_g"] == pytest.approx(pga, rel=1e-9)
         assert {u["transport"] for u in summary["fmus"].values()} == {"compiled"}
 

@@ -71,6 +71,13 @@ def write_study(folder: Path, study: str = "running_speeds = [0.0, 30.0]", settl
 
 
 @pytest.fixture(scope="module", autouse=True)
+def distributed_imported():
+    """dask.distributed imported outside any test's captured output: its log handler keeps the
+    stream it finds at import, and a test's capsys stream is closed after that test."""
+    import distributed  # noqa: F401
+
+
+@pytest.fixture(scope="module", autouse=True)
 def pinned_code_hash():
     """The package sources' hash, taken once: other work editing the tree while these tests run
     must not make the stored runs stale between the study and its rerun."""

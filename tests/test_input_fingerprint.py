@@ -59,6 +59,13 @@ duration = 1.0
 """
 
 
+@pytest.fixture(scope="module", autouse=True)
+def distributed_imported():
+    """dask.distributed imported outside any test's captured output: its log handler keeps the
+    stream it finds at import, and a test's capsys stream is closed after that test."""
+    import distributed  # noqa: F401
+
+
 def kink_file(path: Path, depth: float, x1: float = 40.0, wavelength: float = 8.0) -> Path:
     """A measured irregularity: a lateral cosine kink of ``depth`` m on both rails from x1 (zero:
     a perfect track in the file's form)."""
