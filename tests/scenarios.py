@@ -20,3 +20,21 @@ def plain_track(stop_time: float, out: str | None = "out", fmus: Path = FMU_DIR,
     if out is not None:
         text += f'directory = "{out}"\n'
     return text + "plots = false\n"
+
+
+def study_scenario(vehicle, track_bridge, contact, *, step: float = 2.0e-4, vehicle_parameters: str = "running_speed = 60.0",
+                   simulation: str = 'stop_time = "auto"\n', extra: str = "") -> str:
+    """The base scenario of the tests' small IDA studies: the car at 60 m/s (a short record covers
+    tens of metres), ``step`` s, no plots; ``simulation`` and ``extra``: more [simulation] keys
+    and more tables."""
+    return (f"\n[simulation]\nstep = {step!r}\n{simulation}"
+            f'[units.vehicle]\nfmu = "{vehicle}"\nparameters = {{ {vehicle_parameters} }}\n'
+            f'[units.track_bridge]\nfmu = "{track_bridge}"\n[units.contact]\nfmu = "{contact}"\n'
+            f"{extra}[output]\nplots = false\n")
+
+
+def small_study(records: str, maximum: float, study: str = "") -> str:
+    """A study of the lateral case from 0.3 g in 0.3 g steps to ``maximum`` g (a coarse, fast
+    search), scenario base.toml beside it, output out/; ``records``: its [records] table."""
+    return (f'\n[study]\nscenario = "base.toml"\noutput = "out"\ncases = ["L"]\n{study}[search]\nstart = 0.3\n'
+            f"step = 0.3\ngrowth = 0.0\ntolerance = 0.3\nmaximum = {maximum!r}\n{records}")

@@ -23,6 +23,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator import build
+from tests.scenarios import small_study, study_scenario
 from orchestrator.build import BUILD_INFO, content_problem
 from orchestrator.transport import in_process_problem
 
@@ -147,39 +148,13 @@ def test_an_edited_fmu_runs_its_own_code_under_the_compiled_transport(built_fmus
     assert {float(r["speed"]) for r in own_history} == {30.0}
 
 
-STUDY = """
-[study]
-scenario = "base.toml"
-output = "out"
-cases = ["L"]
-[search]
-start = 0.3
-step = 0.3
-growth = 0.0
-tolerance = 0.3
-maximum = 0.6
-[records]
-suite = "embedded"
-count = 1
-duration = 0.5
-"""
+STUDY = small_study('[records]\nsuite = "embedded"\ncount = 1\nduration = 0.5\n', 0.6)
 
 
 def study_with(folder: Path, built: dict, vehicle: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "base.toml").write_text(f"""
-[simulation]
-step = 2.0e-4
-[units.vehicle]
-fmu = "{vehicle}"
-parameters = {{ running_speed = 60.0 }}
-[units.track_bridge]
-fmu = "{built['track_bridge_ground']}"
-[units.contact]
-fmu = "{built['contact']}"
-[output]
-plots = false
-""")
+    (folder / "base.toml").write_text(study_scenario(vehicle, built["track_bridge_ground"], built["contact"],
+                                                     simulation=""))
     (folder / "study.toml").write_text(STUDY)
     return folder / "study.toml"
 

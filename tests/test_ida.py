@@ -15,23 +15,11 @@ import pytest
 
 from orchestrator.config import ConfigError
 from orchestrator.ida import load_study, run_directory, run_study, study_criteria
+from tests.scenarios import study_scenario
 
 
 def write_study(tmp_path: Path, built: dict, output: str, extra: str = "") -> Path:
-    (tmp_path / "base.toml").write_text(f"""
-[simulation]
-step = 2.0e-4
-stop_time = "auto"
-[units.vehicle]
-fmu = "{built['vehicle']}"
-parameters = {{ running_speed = 60.0 }}
-[units.track_bridge]
-fmu = "{built['track_bridge_ground']}"
-[units.contact]
-fmu = "{built['contact']}"
-[output]
-plots = false
-""")
+    (tmp_path / "base.toml").write_text(study_scenario(built["vehicle"], built["track_bridge_ground"], built["contact"]))
     path = tmp_path / f"{output}.toml"
     path.write_text(f"""
 [study]
@@ -58,15 +46,8 @@ def rows(study) -> list[dict]:
 
 
 @pytest.fixture(scope="module", autouse=True)
-def pinned_code_hash():
-    """The package sources' hash (part of every run's fingerprint), taken once: other work editing
-    the tree while these tests run must not make the stored runs stale."""
-    from orchestrator import ida
-
-    code = ida.source_hash()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ida, "source_hash", lambda roots=None: code)
-        yield
+def _pinned(pinned_code_hash):
+    """Every study of this module under one code hash (conftest.pinned_code_hash)."""
 
 
 @pytest.fixture(scope="module")

@@ -27,46 +27,20 @@ from orchestrator.config import ConfigError
 from orchestrator.ida import (STUDY_LOCK, RunFailedError, StudyError, StudyLock, derailed, intensity_label, load_study,
                               outcome, run_directory, run_study, stored_run, study_fingerprint)
 from orchestrator.search import HuntFill
+from tests.scenarios import small_study, study_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 PATHS = {name: REPO / "fmus" / f"{name}.fmu" for name in ("vehicle", "track_bridge_ground", "contact")}
 needs_fmus = pytest.mark.skipif(not all(p.is_file() for p in PATHS.values()), reason="FMUs not built")
 
-BASE = """
-[simulation]
-step = 2.0e-4
-stop_time = "auto"
-[units.vehicle]
-fmu = "{vehicle}"
-parameters = {{ running_speed = 60.0 }}
-[units.track_bridge]
-fmu = "{track_bridge_ground}"
-[units.contact]
-fmu = "{contact}"
-[output]
-plots = false
-"""
-STUDY = """
-[study]
-scenario = "base.toml"
-output = "out"
-cases = ["L"]
-[search]
-start = 0.3
-step = 0.3
-growth = 0.0
-tolerance = 0.3
-maximum = 1.2
-{records}
-"""
 EMBEDDED = '[records]\nsuite = "embedded"\ncount = 1\nduration = 1.0\n'
 
 
 def write_study(folder: Path, records: str = EMBEDDED) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "base.toml").write_text(BASE.format(**{k: str(v) for k, v in PATHS.items()}))
+    (folder / "base.toml").write_text(study_scenario(PATHS["vehicle"], PATHS["track_bridge_ground"], PATHS["contact"]))
     path = folder / "study.toml"
-    path.write_text(STUDY.format(records=records))
+    path.write_text(small_study(records, 1.2))
     return path
 
 
@@ -94,17 +68,9 @@ def one_line_error(capsys, *fragments) -> str:
     return err
 
 
-_real_source_hash = ida.source_hash
-
-
 @pytest.fixture(scope="module", autouse=True)
-def pinned_code_hash():
-    """The package sources' hash, taken once: other work editing the tree while these tests run
-    must not make their stored runs stale (source_hash itself is tested on a tree of its own)."""
-    code = ida.source_hash()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ida, "source_hash", lambda roots=None: code if roots is None else _real_source_hash(roots))
-        yield
+def _pinned(pinned_code_hash):
+    """Every study of this module under one code hash (conftest.pinned_code_hash)."""
 
 
 @pytest.fixture(scope="module")

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from orchestrator import ida
+from tests.scenarios import study_scenario
 from orchestrator.cli import EXIT_INPUT_ERROR, main
 from orchestrator.config import ConfigError
 from orchestrator.ground_motion import GroundMotion
@@ -28,21 +29,6 @@ REPO = Path(__file__).resolve().parents[1]
 PATHS = {name: REPO / "fmus" / f"{name}.fmu" for name in ("vehicle", "track_bridge", "contact")}
 needs_fmus = pytest.mark.skipif(not all(p.is_file() for p in PATHS.values()), reason="FMUs not built")
 
-BASE = """
-[simulation]
-step = 1.0e-4
-stop_time = "auto"
-settle_time = {settle}
-[units.vehicle]
-fmu = "{vehicle}"
-parameters = {{ running_speed = 60.0, x0 = 20.5 }}
-[units.track_bridge]
-fmu = "{track_bridge}"
-[units.contact]
-fmu = "{contact}"
-[output]
-plots = false
-"""
 STUDY = """
 [study]
 scenario = "base.toml"
@@ -64,7 +50,9 @@ duration = 2.0
 
 def write_study(folder: Path, study: str = "running_speeds = [0.0, 30.0]", settle: float = 0.0) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "base.toml").write_text(BASE.format(settle=settle, **{k: str(v) for k, v in PATHS.items()}))
+    (folder / "base.toml").write_text(study_scenario(PATHS["vehicle"], PATHS["track_bridge"], PATHS["contact"], step=1.0e-4,
+                                                     vehicle_parameters="running_speed = 60.0, x0 = 20.5",
+                                                     simulation=f'stop_time = "auto"\nsettle_time = {settle!r}\n'))
     path = folder / "study.toml"
     path.write_text(STUDY.format(study=study))
     return path
@@ -78,13 +66,8 @@ def distributed_imported():
 
 
 @pytest.fixture(scope="module", autouse=True)
-def pinned_code_hash():
-    """The package sources' hash, taken once: other work editing the tree while these tests run
-    must not make the stored runs stale between the study and its rerun."""
-    code = ida.source_hash()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ida, "source_hash", lambda roots=None: code)
-        yield
+def _pinned(pinned_code_hash):
+    """Every study of this module under one code hash (conftest.pinned_code_hash)."""
 
 
 # -- the start rule, by hand ----------------------------------------------------------------

@@ -23,40 +23,11 @@ import pytest
 from orchestrator import ida
 from orchestrator.cli import main
 from orchestrator.ida import load_study, stored_run, study_fingerprint
+from tests.scenarios import small_study, study_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 
-SCENARIO = """
-[simulation]
-step = 2.0e-4
-stop_time = "auto"
-[units.vehicle]
-fmu = "{vehicle}"
-parameters = {{ running_speed = 60.0 }}
-[units.track_bridge]
-fmu = "{track_bridge}"
-[units.contact]
-fmu = "{contact}"
-{track}
-[output]
-plots = false
-"""
-STUDY = """
-[study]
-scenario = "base.toml"
-output = "out"
-cases = ["L"]
-[search]
-start = 0.3
-step = 0.3
-growth = 0.0
-tolerance = 0.3
-maximum = 0.9
-[records]
-suite = "embedded"
-count = 1
-duration = 1.0
-"""
+STUDY = small_study('[records]\nsuite = "embedded"\ncount = 1\nduration = 1.0\n', 0.9)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -80,7 +51,8 @@ def kink_file(path: Path, depth: float, x1: float = 40.0, wavelength: float = 8.
 
 def write_study(folder: Path, fmus: dict, track: str) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "base.toml").write_text(SCENARIO.format(track=track, **{k: str(v) for k, v in fmus.items()}))
+    (folder / "base.toml").write_text(study_scenario(fmus["vehicle"], fmus["track_bridge"], fmus["contact"],
+                                                     extra=f"{track}\n" if track else ""))
     (folder / "study.toml").write_text(STUDY)
     return folder / "study.toml"
 

@@ -24,25 +24,12 @@ from orchestrator.config import ConfigError
 from orchestrator.ida import StudyResult, changes, load_study, run_study, search_keys, study_fingerprint
 from orchestrator.search import HuntFill
 from orchestrator import variants as V
+from tests.scenarios import study_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 PATHS = {name: REPO / "fmus" / f"{name}.fmu" for name in ("vehicle", "track_bridge", "track_bridge_ground", "contact")}
 needs_fmus = pytest.mark.skipif(not all(p.is_file() for p in PATHS.values()), reason="FMUs not built")
 
-BASE = """
-[simulation]
-step = 2.0e-4
-stop_time = "auto"
-[units.vehicle]
-fmu = "{vehicle}"
-parameters = {{ running_speed = 60.0 }}
-[units.track_bridge]
-fmu = "{track_bridge}"
-[units.contact]
-fmu = "{contact}"
-[output]
-plots = false
-"""
 STUDY = """{top}
 [study]
 scenario = "base.toml"
@@ -90,20 +77,15 @@ def write_study(folder: Path, variants: str = "", study: str = "", top: str = ""
                 count: int = 2, bridge: str = "track_bridge_ground") -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     paths = {"vehicle": PATHS["vehicle"], "track_bridge": PATHS[bridge], "contact": PATHS["contact"]}
-    (folder / "base.toml").write_text(BASE.format(**{k: str(v) for k, v in paths.items()}))
+    (folder / "base.toml").write_text(study_scenario(paths["vehicle"], paths["track_bridge"], paths["contact"]))
     path = folder / "study.toml"
     path.write_text(STUDY.format(top=top, cases=cases, study=study, count=count, variants=variants))
     return path
 
 
 @pytest.fixture(scope="module", autouse=True)
-def pinned_code_hash():
-    """The package sources' hash (part of every run's fingerprint), taken once: other work editing
-    the tree while these tests run must not make the stored runs stale."""
-    code = ida.source_hash()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ida, "source_hash", lambda roots=None: code)
-        yield
+def _pinned(pinned_code_hash):
+    """Every study of this module under one code hash (conftest.pinned_code_hash)."""
 
 
 # -- the study file -------------------------------------------------------------------------
