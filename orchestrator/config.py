@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orchestrator.ground_motion import check_sine, check_synthetic
+from orchestrator.ground_motion import MAX_RECORD_G, check_sine, check_synthetic
 from subsystems.common.params import read_toml
 from subsystems.track_bridge import irregularity_parameters
 
@@ -61,7 +61,8 @@ GROUND = {
     "source": Key((str,), "synthetic", choices=("synthetic", "record", "at2", "sine", "none"),
                   doc="record: component files in PEER AT2 or two-column text form ([ground_motion.record])"),
     "components": Key((str,), "L+V", choices=("L", "L+V")),
-    "pga_lateral_g": Key((float, int), None, positive=True, doc="scale so that the lateral PGA is this (g)"),
+    "pga_lateral_g": Key((float, int), None, positive=True, doc="scale so that the lateral PGA is this (g, at most "
+                         "ground_motion.MAX_RECORD_G)"),
     "synthetic": Key((dict,), {}),
     "record": Key((dict,), {}),
     "at2": Key((dict,), {}),
@@ -332,6 +333,16 @@ def check_irregularity(table: dict, base: Path, where: str) -> IrregularityConfi
     if irr["length"] is not None and not irr["length"] > irr["wavelength_max"]:
         raise ConfigError(f"{where}.length: must exceed wavelength_max ({irr['wavelength_max']!r} m), "
                           f"got {irr['length']!r}")
+    if irr["seed"] > irregularity_parameters.MAX_SEED:
+        raise ConfigError(f"{where}.seed: at most 2^53 = {irregularity_parameters.MAX_SEED}, got {irr['seed']!r}: the "
+                          "seed reaches the track_bridge FMU as a Real parameter, which holds whole numbers exactly "
+                          "only up to 2^53 (larger seeds would collide)")
+    if source not in ("none", "file"):
+        length = irr["length"] if irr["length"] is not None else irr["wavelength_max"]  # the default: checked by the master
+        problem = irregularity_parameters.extent_problem(float(irr["wavelength_min"]), float(irr["wavelength_max"]),
+                                                         float(length))
+        if problem is not None:
+            raise ConfigError(f"{where}.{problem[0]}: {problem[1]}")
     if irr["file"] is not None and source != "file":
         raise ConfigError(f"{where}.file: a measured profile is read only with source = 'file' (source is "
                           f"{source!r})")
@@ -425,6 +436,9 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
         raise ConfigError(f"{where} [ground_motion.sine]: give case = 1|2|3 or amplitude and frequency")
     if gm["source"] == "sine" and sine["case"] is None:
         _generated(check_sine, f"{where} [ground_motion.sine]", sine["amplitude"], sine["frequency"], sine["cycles"])
+    if gm["pga_lateral_g"] is not None and gm["pga_lateral_g"] > MAX_RECORD_G:
+        raise ConfigError(f"{where} [ground_motion].pga_lateral_g: {gm['pga_lateral_g']!r} g is beyond {MAX_RECORD_G:g} g, "
+                          "more than any earthquake has (recorded peaks reach about 4 g)")
     ground = GroundMotionConfig(gm["source"], gm["components"], gm["pga_lateral_g"], synth, at2, sine, record)
 
     crit = check_table(raw.get("criteria", {}), CRITERIA, f"{where} [criteria]")

@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
+from subsystems.common import text
+
 G = 9.80665  # standard gravity, m/s2: AT2 files are in units of g
 
 
@@ -105,10 +107,27 @@ def _reading(path: Path):
 
 
 def _read_text(path: Path) -> str:
-    """The file's text (undecodable bytes replaced: they then fail as 'not a number' on their
-    line); a missing, unreadable or folder path is a GroundMotionError naming it."""
+    """The file's text as every data reader takes it (subsystems.common.text: UTF-8 with or
+    without a byte-order mark, undecodable bytes failing as 'not a number' on their line); a
+    missing, unreadable or folder path, or a UTF-16 file, is a GroundMotionError naming it."""
     with _reading(path):
-        return path.read_text(errors="replace")
+        return text.read_text(path)
+
+
+#: The largest acceleration a record may hold, in g. The strongest ground motions ever recorded
+#: peak near 4 g (2008 Iwate-Miyagi, 4.4 g vertical); a value beyond this bound is a file in other
+#: units (cm/s2, m/s2) or a broken number, which would otherwise end the run as "diverged at step 1"
+#: with the verdict "no derailment".
+MAX_RECORD_G = 20.0
+
+
+def _acceleration(path: Path, lineno: int, token: str, value: float) -> float:
+    """``value`` (g, read from ``token`` on line ``lineno``) checked against MAX_RECORD_G."""
+    if abs(value) > MAX_RECORD_G:
+        raise GroundMotionError(f"{path}:{lineno}: acceleration {token} g is beyond {MAX_RECORD_G:g} g, more than "
+                                "any earthquake has (recorded peaks reach about 4 g); records are read in g: is "
+                                "the file in cm/s2 or m/s2?")
+    return value
 
 
 def at2_units(line: str) -> str | None:
@@ -130,7 +149,8 @@ def read_at2(path: Path | str) -> tuple[float, np.ndarray]:
 
     Layout: three free-text header lines (database, event/station/component, units: acceleration
     in units of g, the only unit read), a fourth with ``NPTS= n, DT= dt SEC`` (NGA-West2) or
-    ``n dt NPTS, DT`` (older NGA), then the n values in g, several per line.
+    ``n dt NPTS, DT`` (older NGA), then the n values in g, several per line, each finite and
+    within MAX_RECORD_G.
     """
     path = Path(path)
     lines = _read_text(path).splitlines()
@@ -165,7 +185,7 @@ def read_at2(path: Path | str) -> tuple[float, np.ndarray]:
                 raise GroundMotionError(f"{path}:{lineno}: not a number: {token!r}") from None
             if not math.isfinite(value):
                 raise GroundMotionError(f"{path}:{lineno}: non-finite value {token!r}")
-            values.append(value)
+            values.append(_acceleration(path, lineno, token, value))
     if len(values) != npts:
         raise GroundMotionError(f"{path}: header says NPTS={npts} but the file holds {len(values)} values")
     return dt, np.asarray(values) * G
@@ -181,7 +201,8 @@ def read_two_column(path: Path | str, time_tolerance: float = TIME_TOLERANCE) ->
     """Read a two-column text record: (dt in s, acceleration in m/s2).
 
     Layout: no header; every line holds a time in s and an acceleration in g, separated by
-    white space (or one comma). Strict: at least two samples, finite numbers, times increasing
+    white space or one comma (subsystems.common.text). Strict: at least two samples, finite
+    numbers, accelerations within MAX_RECORD_G, times increasing
     on a uniform step (every time within ``time_tolerance`` dt of t0 + i dt), the first time 0 or
     one step (then a zero sample at t = 0 is prepended: the ground at rest). Blank lines are
     allowed only at the end."""
@@ -194,7 +215,10 @@ def read_two_column(path: Path | str, time_tolerance: float = TIME_TOLERANCE) ->
     times = np.empty(len(lines))
     acc = np.empty(len(lines))
     for i, line in enumerate(lines):
-        tokens = line.replace(",", " ").split()
+        try:
+            tokens = text.split_fields(line)
+        except text.TextError as exc:
+            raise GroundMotionError(f"{path}:{i + 1}: {exc}: {line.strip()!r}") from None
         if len(tokens) != 2:
             raise GroundMotionError(f"{path}:{i + 1}: expected two columns (time s, acceleration g), "
                                     f"got {len(tokens)}: {line.strip()!r}")
@@ -205,7 +229,7 @@ def read_two_column(path: Path | str, time_tolerance: float = TIME_TOLERANCE) ->
                 raise GroundMotionError(f"{path}:{i + 1}: not a number: {token!r}") from None
             if not math.isfinite(value):
                 raise GroundMotionError(f"{path}:{i + 1}: non-finite value {token!r}")
-            (times if k == 0 else acc)[i] = value
+            (times if k == 0 else acc)[i] = value if k == 0 else _acceleration(path, i + 1, token, value)
     steps = np.diff(times)
     bad = np.flatnonzero(steps <= 0.0)
     if bad.size:
@@ -236,7 +260,10 @@ def detect_format(path: Path | str) -> str:
     head = (_read_head(path) + [""] * _HEADER_LINES)[:_HEADER_LINES]
     if at2_header(head[3]):
         return "at2"
-    tokens = head[0].replace(",", " ").split()
+    try:
+        tokens = text.split_fields(head[0])
+    except text.TextError:  # e.g. '0,,0': a two-column file, whose reader names the line's fault
+        tokens = head[0].replace(",", " ").split()
     if len(tokens) == 2:
         try:
             [float(t) for t in tokens]
@@ -248,9 +275,11 @@ def detect_format(path: Path | str) -> str:
 
 
 def _read_head(path: Path, limit: int = 1 << 16) -> list[str]:
-    """The first header lines of a file (each read up to ``limit`` characters)."""
-    with _reading(path), path.open(errors="replace") as fh:
-        return [fh.readline(limit) for _ in range(_HEADER_LINES)]
+    """The first header lines of a file (each read up to ``limit`` characters), decoded as
+    :func:`_read_text` decodes the whole file."""
+    with _reading(path), path.open("rb") as fh:
+        raw = b"".join(fh.readline(limit) for _ in range(_HEADER_LINES))
+        return text.decode(raw).splitlines(keepends=True)
 
 
 def read_record(path: Path | str, fmt: str = "auto") -> tuple[float, np.ndarray]:

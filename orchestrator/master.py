@@ -207,6 +207,13 @@ class Master:
             x_end = veh["ws1.x"] + max(veh["speed"], 0.0) * self._duration()
             need = max(self._bridge_end() or 0.0, x_end) + IRREGULARITY_MARGIN - start
             length = IRREGULARITY_ROUND * (math.floor(max(need, cfg.wavelength_max) / IRREGULARITY_ROUND) + 1)
+        problem = irr.extent_problem(cfg.wavelength_min, cfg.wavelength_max, length)
+        if problem is not None:  # the default length (the user's is checked with the scenario)
+            key, why = problem
+            raise ConfigError(f"{self.config.path} [track.irregularity].{key}: {why}"
+                              + ("" if cfg.length is not None else
+                                 f" (the default length covers the line from {start:g} m to 100 m beyond the bridge "
+                                 "or wheelset 1 at the stop time)"))
         params.update({"irregularity_seed": float(cfg.seed), "irregularity_wavelength_min": cfg.wavelength_min,
                        "irregularity_wavelength_max": cfg.wavelength_max, "irregularity_start": float(start),
                        "irregularity_length": float(length)})

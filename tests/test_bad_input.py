@@ -126,7 +126,47 @@ CASES = {
     "synthetic dt beyond its duration": (lambda d: BASE.replace('source = "none"', 'source = "synthetic"\n'
                                                                 '[ground_motion.synthetic]\nduration = 2.0\ndt = 5.0'),
                                          ("[ground_motion.synthetic]", "dt 5 s is larger than the duration 2 s")),
+    # values no input has: refused where the file or key is read, naming it
+    "irregularity file of two rows": (lambda d: _write(d, "two.txt", "0 0 0 0 0\n1 0 0 0 0\n") and
+                                      BASE + '[track.irregularity]\nsource = "file"\nfile = "two.txt"\n',
+                                      ("[track.irregularity].file", "two.txt", "2 data row(s)", "need at least 3")),
+    "record of 1e308 g": (lambda d: _write(d, "big.txt", "0 0\n0.01 1e308\n0.02 -1e308\n") and BASE.replace(
+        'source = "none"', 'source = "record"\n[ground_motion.record]\nlateral = "big.txt"'),
+                          ("[ground_motion.record].lateral", "big.txt:2", "1e308 g is beyond 20 g")),
+    "AT2 record of 25 g": (lambda d: _write(d, "big.AT2", AT2_HEAD + "ACCELERATION TIME SERIES IN UNITS OF G\n"
+                                            "NPTS=    3, DT=   .0100 SEC\n  0.0  0.1\n -25.0\n") and BASE.replace(
+        'source = "none"', 'source = "at2"\n[ground_motion.at2]\nlateral = "big.AT2"'),
+                           ("[ground_motion.at2].lateral", "big.AT2:6", "-25.0 g is beyond 20 g")),
+    "pga_lateral_g of 1e308": (lambda d: BASE.replace('source = "none"', 'source = "sine"\npga_lateral_g = 1e308\n'
+                                                      '[ground_motion.sine]\ncase = 1'),
+                               ("[ground_motion].pga_lateral_g", "beyond 20 g")),
+    "two commas in a record line": (lambda d: _write(d, "commas.txt", "0,,0\n0.01,0.1\n") and BASE.replace(
+        'source = "none"', 'source = "record"\n[ground_motion.record]\nlateral = "commas.txt"'),
+                                    ("[ground_motion.record].lateral", "commas.txt:1", "empty field", "one comma")),
+    "wavelength_min of 1e-9 m": (lambda d: BASE + '[track.irregularity]\nsource = "german_low"\nwavelength_min = 1e-9\n',
+                                 ("[track.irregularity].wavelength_min", "1e-09 m is sampled every 5e-11 m")),
+    "irregularity seed above 2^53": (lambda d: BASE + '[track.irregularity]\nsource = "german_low"\n'
+                                     f'seed = {2 ** 53 + 1}\n', ("[track.irregularity].seed", "at most 2^53")),
 }
+
+
+def test_one_text_tolerance_for_records_and_irregularities(tmp_path, trap):
+    """A UTF-8 byte-order mark (what editors on Windows write) is taken by both text readers, the
+    record's as the irregularity's; both refuse an empty field between two commas (above)."""
+    bom = b"\xef\xbb\xbf"
+    _write(tmp_path, "rec.txt", bom + b"0.0, 0.0\n0.01, 0.1\n0.02, 0.0\n")
+    _write(tmp_path, "track.txt", bom + b"x vertical_left vertical_right lateral_left lateral_right\n"
+                                        b"0 0 0 0 0\n1 1e-3 0 0 0\n2 0 0 0 0\n")
+    cfg = load_config(_write(tmp_path, "scenario.toml", BASE.replace(
+        'source = "none"', 'source = "record"\n[ground_motion.record]\nlateral = "rec.txt"')
+        + '[track.irregularity]\nsource = "file"\nfile = "track.txt"\n'))
+    from orchestrator.ground_motion import from_config
+    from subsystems.track_bridge.irregularity import load_measured
+
+    assert from_config(cfg.ground_motion).lateral.size == 3
+    assert load_measured(cfg.irregularity.file).n == 3
+    with pytest.raises(Exception, match=r"track.txt:2: empty field"):
+        load_measured(_write(tmp_path, "track.txt", b"0 0 0 0 0\n1,,0,0,0,0\n2 0 0 0 0\n"))
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

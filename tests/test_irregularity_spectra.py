@@ -334,16 +334,17 @@ def test_measured_header_sets_column_order(tmp_path):
     """A header with another column order, comma separated: the columns are taken by name."""
     path = _write(tmp_path, "lateral_right, x, vertical_right, lateral_left, vertical_left\n"
                             "4e-3, 0.0, 2e-3, 3e-3, 1e-3\n"
-                            "8e-3, 1.0, 6e-3, 7e-3, 5e-3\n")
+                            "8e-3, 1.0, 6e-3, 7e-3, 5e-3\n"
+                            "0, 2.0, 0, 0, 0\n")
     p = load_measured(path)
-    np.testing.assert_allclose(p.samples, [[3e-3, 7e-3], [1e-3, 5e-3], [4e-3, 8e-3], [2e-3, 6e-3]])
+    np.testing.assert_allclose(p.samples, [[3e-3, 7e-3, 0], [1e-3, 5e-3, 0], [4e-3, 8e-3, 0], [2e-3, 6e-3, 0]])
     assert (p.x0, p.dx) == (0.0, 1.0)
 
 
 def test_measured_without_header_uses_default_order(tmp_path):
     """No header: x vertical_left vertical_right lateral_left lateral_right."""
-    p = load_measured(_write(tmp_path, "0 1e-3 2e-3 3e-3 4e-3\n2 5e-3 6e-3 7e-3 8e-3\n"))
-    np.testing.assert_allclose(p.samples, [[3e-3, 7e-3], [1e-3, 5e-3], [4e-3, 8e-3], [2e-3, 6e-3]])
+    p = load_measured(_write(tmp_path, "0 1e-3 2e-3 3e-3 4e-3\n2 5e-3 6e-3 7e-3 8e-3\n4 0 0 0 0\n"))
+    np.testing.assert_allclose(p.samples, [[3e-3, 7e-3, 0], [1e-3, 5e-3, 0], [4e-3, 8e-3, 0], [2e-3, 6e-3, 0]])
     assert p.dx == 2.0
 
 
@@ -377,7 +378,8 @@ def test_measured_errors_name_file_and_line(tmp_path, text, line, message):
 
 
 def test_measured_file_level_errors(tmp_path):
-    """Unreadable (missing, a directory, not UTF-8) and fewer than 2 rows: the file is named."""
+    """Unreadable (missing, a directory, UTF-16) and fewer than 3 rows (the slopes take three): the
+    file is named."""
     for path in (tmp_path / "missing.txt", tmp_path):
         with pytest.raises(IrregularityError, match="cannot read") as info:
             load_measured(path)
@@ -387,9 +389,9 @@ def test_measured_file_level_errors(tmp_path):
     with pytest.raises(IrregularityError, match="cannot read"):
         load_measured(binary)
     header = "x vertical_left vertical_right lateral_left lateral_right\n"
-    for text in ("", "# only a comment\n", header + "0 0 0 0 0\n"):
+    for text in ("", "# only a comment\n", header + "0 0 0 0 0\n", header + "0 0 0 0 0\n1 0 0 0 0\n"):
         path = _write(tmp_path, text, "short.txt")
-        with pytest.raises(IrregularityError, match="need at least 2") as info:
+        with pytest.raises(IrregularityError, match="need at least 3") as info:
             load_measured(path)
         assert str(path) in str(info.value)
 

@@ -15,7 +15,8 @@ the height difference of the two rail heads and the change of the distance betwe
 
 Measured file (:func:`load_measured`)
 -------------------------------------
-Plain text, UTF-8 (a byte-order mark is allowed), SI units (m)::
+Plain text, read as every quakerail data file (``subsystems/common/text.py``: UTF-8, a
+byte-order mark allowed), SI units (m)::
 
     # any line whose first non-blank character is '#' is a comment; blank lines are skipped
     x vertical_left vertical_right lateral_left lateral_right      <- optional header row
@@ -24,13 +25,14 @@ Plain text, UTF-8 (a byte-order mark is allowed), SI units (m)::
     ...
 
 * five columns: x (m, along the line) and the vertical and lateral irregularity of each rail (m),
-  signs as above. Fields are separated by whitespace and/or one comma.
+  signs as above. Fields are separated by whitespace or one comma (two commas in a row leave an
+  empty field: refused).
 * the header row is optional; if present it is the first non-comment line, holds exactly these five
   names (lower case, as written above), each once, in any order, and gives the column order.
   Without a header the order is the one shown above.
 * checked on load, with an error naming the file and the line: unreadable file, wrong number of
   columns, unknown or repeated header name, non-numeric or non-finite value, |irregularity| above
-  0.1 m (almost certainly a file in mm), x not strictly increasing, fewer than 2 data rows.
+  0.1 m (almost certainly a file in mm), x not strictly increasing, fewer than 3 data rows.
 * x need not start at 0 (the profile covers [x_first, x_last]; outside, the irregularity is zero).
   An x that lies within 1 % of a step of the uniform grid x_first + k*dx, dx = (x_last -
   x_first)/(n - 1), is taken as uniform (the samples are kept as they are, e.g. x written with
@@ -59,12 +61,13 @@ with each spectrum below.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
 
 import numpy as np
+
+from subsystems.common import text
 
 __all__ = ["IrregularityError", "Profile", "Spectrum", "SPECTRA", "COMPONENTS", "from_components",
            "load_measured", "synthesize", "target_psd"]
@@ -412,6 +415,14 @@ def taper_length(length: float, wavelength_max: float) -> float:
     return min(2.0 * wavelength_max, 0.05 * length)
 
 
+def fft_samples(length: float, wavelength_max: float, dx: float) -> int:
+    """Samples of the periodic record :func:`synthesize` draws for a profile of ``length`` (m) at
+    step ``dx`` (m) with wavelengths up to ``wavelength_max`` (m): the power of two N >= 16 that
+    holds both the profile and 16 of its longest wavelengths. It must not exceed MAX_SAMPLES."""
+    n = math.floor(length / dx + 1e-9) + 1
+    return 1 << max(int(math.ceil(math.log2(max(n, 16.0 * wavelength_max / dx)))), 4)
+
+
 def synthesize(spectrum: str, length: float, seed: int, wavelength_min: float = 1.0,
                wavelength_max: float = 120.0, dx: float = 0.25, x0: float = 0.0) -> Profile:
     """A sample of `spectrum` on [x0, x0 + length] (n = floor(length/dx) + 1 points, step dx),
@@ -437,10 +448,10 @@ def synthesize(spectrum: str, length: float, seed: int, wavelength_min: float = 
         raise IrregularityError(f"dx: must be <= wavelength_min/4 = {lmin / 4.0:g} m "
                                 f"(at least 4 samples per shortest wavelength), got {dx!r}")
     n = int(math.floor(length / dx + 1e-9)) + 1
-    n_fft = 1 << max(int(math.ceil(math.log2(max(n, 16.0 * lmax / dx)))), 4)
+    n_fft = fft_samples(length, lmax, dx)
     if n_fft > MAX_SAMPLES:
-        raise IrregularityError(f"length: {length:g} m at dx = {dx:g} m needs {n_fft} samples, "
-                                f"more than {MAX_SAMPLES}; shorten it or coarsen dx")
+        raise IrregularityError(f"length: {length:g} m with wavelength_max {lmax:g} m at dx = {dx:g} m needs "
+                                f"{n_fft} samples, more than {MAX_SAMPLES}; shorten it or coarsen dx")
 
     d_omega = 2.0 * math.pi / (n_fft * dx)
     k = np.arange(n_fft // 2 + 1)
@@ -479,31 +490,31 @@ FILE_COLUMNS = ("x", "vertical_left", "vertical_right", "lateral_left", "lateral
 MAX_MEASURED = 0.1
 #: a measured x within this fraction of a step of the uniform grid is taken as uniform
 UNIFORM_TOLERANCE = 0.01
-_SPLIT = re.compile(r"\s*,\s*|\s+")
-
-
-def _fields(line: str) -> list[str]:
-    return _SPLIT.split(line.strip())
+#: fewest data rows of a measured file: Profile.slopes() takes second-order differences
+MIN_ROWS = 3
 
 
 def load_measured(path) -> Profile:
     """Profile from a measured file (format: module docstring). Errors name the file and line."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8-sig")  # a leading byte-order mark is dropped
-    except (OSError, UnicodeDecodeError) as exc:
-        raise IrregularityError(f"{path}: cannot read the irregularity file ({exc})") from None
+        content = text.read_text(path)  # as every data reader (a byte-order mark is dropped)
+    except (OSError, text.TextError) as exc:
+        raise IrregularityError(f"{path}: cannot read the irregularity file ({getattr(exc, 'strerror', None) or exc})") from None
 
     order = list(range(5))  # column index of x, vertical_left, vertical_right, lateral_left, ...
     header_seen = False
     rows: list[list[float]] = []
     linenos: list[int] = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    for lineno, raw in enumerate(content.splitlines(), start=1):
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
-        fields = _fields(line)
         where = f"{path}:{lineno}"
+        try:
+            fields = text.split_fields(line)
+        except text.TextError as exc:
+            raise IrregularityError(f"{where}: {exc}: {line!r}") from None
         if not rows and not header_seen and fields and not _is_number(fields[0]):
             names = list(fields)
             unknown = [f for f in names if f not in FILE_COLUMNS]
@@ -537,8 +548,9 @@ def load_measured(path) -> Profile:
                                     f"{rows[-1][0]:g} m on line {linenos[-1]}: x must increase strictly")
         rows.append(values)
         linenos.append(lineno)
-    if len(rows) < 2:
-        raise IrregularityError(f"{path}: {len(rows)} data row(s), need at least 2")
+    if len(rows) < MIN_ROWS:
+        raise IrregularityError(f"{path}: {len(rows)} data row(s), need at least {MIN_ROWS} (the rail slopes are "
+                                "taken by second-order differences over three samples)")
 
     data = np.asarray(rows)
     x = data[:, 0]

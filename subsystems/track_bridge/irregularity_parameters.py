@@ -8,8 +8,8 @@ FMU parameters (all fixed at initialisation):
   10 file (a measured profile read from ``irregularity_file``);
 - ``irregularity_seed``, ``irregularity_wavelength_min``, ``irregularity_wavelength_max``,
   ``irregularity_length``, ``irregularity_start``: the synthetic profile's random seed (a whole
-  number >= 0), wavelength band (m) and extent along the line (from ``irregularity_start``, m,
-  over ``irregularity_length``, m; zero beyond);
+  number 0..2^53, the whole numbers a Real holds exactly), wavelength band (m) and extent along
+  the line (from ``irregularity_start``, m, over ``irregularity_length``, m; zero beyond);
 - ``irregularity_file`` (String): path of the measured profile (irregularity.load_measured),
   absolute or relative to the working directory of the process that runs the FMU (the master
   passes an absolute path).
@@ -56,7 +56,7 @@ def defaults(bridge_length: float) -> dict[str, float]:
 DOCS = {
     "irregularity": ("1", f"track irregularity: {code_text()} (file: irregularity_file); synthetic profiles from the "
                      "published spectra named in README 'Track irregularities'; 0 = perfect track (default)"),
-    "irregularity_seed": ("1", "random seed of the synthetic irregularity (whole number >= 0)"),
+    "irregularity_seed": ("1", "random seed of the synthetic irregularity (whole number 0..2^53: exact in a Real)"),
     "irregularity_wavelength_min": ("m", "shortest wavelength of the synthetic irregularity"),
     "irregularity_wavelength_max": ("m", "longest wavelength of the synthetic irregularity"),
     "irregularity_length": ("m", "length of line covered by the synthetic irregularity, from irregularity_start "
@@ -103,7 +103,7 @@ def check(values: dict[str, float], file: str) -> Choice:
             raise ChoiceError(f"parameter 'irregularity' = {code} (file) needs the String parameter "
                               f"'{FILE_PARAMETER}' (the measured profile's path)")
         return Choice(FILE, file=str(file))
-    seed = _whole("irregularity_seed", values["irregularity_seed"], 0)
+    seed = _whole("irregularity_seed", values["irregularity_seed"], 0, MAX_SEED)
     lo, hi = values["irregularity_wavelength_min"], values["irregularity_wavelength_max"]
     length, start = values["irregularity_length"], values["irregularity_start"]
     if not (math.isfinite(lo) and lo > 0):
@@ -116,11 +116,41 @@ def check(values: dict[str, float], file: str) -> Choice:
                           f"irregularity_wavelength_max ({hi!r} m), got {length!r}")
     if not math.isfinite(start):
         raise ChoiceError(f"parameter 'irregularity_start' must be finite, got {start!r}")
+    problem = extent_problem(lo, hi, length)
+    if problem is not None:
+        raise ChoiceError(f"parameter 'irregularity_{problem[0]}': {problem[1]}")
     return Choice(source, seed, float(lo), float(hi), float(length), float(start))
 
 
 def sample_step(wavelength_min: float) -> float:
     return min(DX_MAX, wavelength_min / SAMPLES_PER_WAVELENGTH)
+
+
+#: the largest seed a Real FMU parameter carries exactly: every whole number up to 2^53 is a
+#: double, above it neighbouring seeds would reach the generator as one
+MAX_SEED = 2 ** 53
+
+
+def extent_problem(wavelength_min: float, wavelength_max: float, length: float) -> tuple[str, str] | None:
+    """Which of wavelength_min and length makes a synthetic profile too large to draw, and why;
+    None if it fits. The profile is sampled every sample_step(wavelength_min) over its length and
+    over 16 of its longest wavelengths (irregularity.fft_samples): when the band alone is too
+    many samples, wavelength_min is to blame (it sets the sampling), else the length."""
+    from subsystems.track_bridge import irregularity
+
+    dx = sample_step(wavelength_min)
+    limit = irregularity.MAX_SAMPLES
+    if irregularity.fft_samples(length, wavelength_max, dx) <= limit:
+        return None
+    largest = 1 << (limit.bit_length() - 1)  # the largest power of two within the limit
+    if irregularity.fft_samples(wavelength_max, wavelength_max, dx) > limit:
+        need = SAMPLES_PER_WAVELENGTH * 16.0 * wavelength_max / largest
+        return ("wavelength_min", f"{wavelength_min!r} m is sampled every {dx:g} m ({SAMPLES_PER_WAVELENGTH} samples "
+                f"per shortest wavelength): with wavelengths up to {wavelength_max:g} m the profile needs more than "
+                f"{limit} samples; the shortest wavelength this band allows is about {need * 1.001:.3g} m")
+    return ("length", f"{length:g} m sampled every {dx:g} m (wavelength_min {wavelength_min:g} m / "
+            f"{SAMPLES_PER_WAVELENGTH}, at most {DX_MAX:g} m) is more than {limit} samples; shorten the length "
+            f"to at most {(largest - 1) * dx:g} m or raise wavelength_min")
 
 
 def build(choice: Choice):
