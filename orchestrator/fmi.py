@@ -94,6 +94,7 @@ class FmuUnit:
             raise FmuError(f"{self.path}: {problem}")
         self.messages: list[str] = []
         self._broken = False  # a call returned fmi2Error or fmi2Fatal
+        self._initialised = False  # past fmi2ExitInitializationMode: fmi2Terminate is allowed (FMI 2.0)
         try:
             self._load(instance_name)
         except BaseException as exc:
@@ -187,6 +188,7 @@ class FmuUnit:
 
     def exit_initialization(self) -> None:
         self._call(self.fmu.exitInitializationMode, "exitInitializationMode")
+        self._initialised = True
 
     def set_values(self, values: dict[str, float | str]) -> None:
         """Set named variables (parameters or inputs): Reals with fmi2SetReal, String variables
@@ -250,8 +252,10 @@ class FmuUnit:
         if self._alive:
             self._alive = False
             try:
-                if not self._broken:  # FMI 2.0: after fmi2Error/fmi2Fatal, no fmi2Terminate (pythonfmu
-                    try:              # 0.7's wrapper crashes on it after two fatal calls)
+                # FMI 2.0: fmi2Terminate only after the initialisation, never after fmi2Error/fmi2Fatal
+                # (pythonfmu 0.7's wrapper crashes on it after two fatal calls)
+                if self._initialised and not self._broken:
+                    try:
                         self.fmu.terminate()
                     except FMICallException:
                         pass

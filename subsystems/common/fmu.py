@@ -145,7 +145,7 @@ def set_real(self: Any, vrs: list[int], values: list[float]) -> None:
         message = (f"{type(self).__name__}: parameter(s) {', '.join(names)} are fixed and cannot change after "
                    "initialisation")
         self.log(message, Fmi2Status.error)
-        raise ValueError(message)
+        raise Refused(message)
     store = self._values
     for i, x in zip(vrs, values):
         store[i] = x
@@ -174,7 +174,7 @@ def set_string(self: Any, vrs: list[int], values: list[str]) -> None:
         message = (f"{type(self).__name__}: parameter(s) {', '.join(names)} are fixed and cannot change after "
                    "initialisation")
         self.log(message, Fmi2Status.error)
-        raise ValueError(message)
+        raise Refused(message)
     for i, x in zip(vrs, values):
         self._values[i] = str(x)
 
@@ -255,6 +255,128 @@ def first_nonfinite(values: Sequence[float], names: Sequence[str]) -> str | None
 
 def replace_start(variables: Sequence[FmuVariable], starts: dict[str, float]) -> list[FmuVariable]:
     return [dataclasses.replace(v, start=starts[v.name]) if v.name in starts else v for v in variables]
+
+
+# -- the FMI 2.0 co-simulation state machine ----------------------------------------------------
+#: States of an instance (FMI 2.0 section 4.2.4, the co-simulation state machine); a refused call
+#: names them as the standard does.
+INSTANTIATED = "instantiated"
+INITIALIZATION = "initializationMode"
+STEP_COMPLETE = "stepComplete"
+STEP_FAILED = "stepFailed"  # after a doStep that returned fmi2Discard
+TERMINATED = "terminated"
+ERROR = "error"             # after a call that failed (a Python exception: fmi2Fatal through pythonfmu)
+STATES = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE, STEP_FAILED, TERMINATED, ERROR)
+
+_GET = frozenset({INITIALIZATION, STEP_COMPLETE, STEP_FAILED, TERMINATED, ERROR})
+_SET = frozenset({INSTANTIATED, INITIALIZATION, STEP_COMPLETE})
+#: entry point -> (the FMI function, the states in which FMI 2.0 allows it). Reads in stepFailed,
+#: terminated and error are allowed (the standard: "for debugging"); writes only until the
+#: simulation ends; fmi2Reset is pythonfmu's own (it makes a new slave object, which starts
+#: instantiated); fmi2FreeInstance is allowed in every state.
+ALLOWED = {
+    "setup_experiment": ("fmi2SetupExperiment", frozenset({INSTANTIATED})),
+    "enter_initialization_mode": ("fmi2EnterInitializationMode", frozenset({INSTANTIATED})),
+    "exit_initialization_mode": ("fmi2ExitInitializationMode", frozenset({INITIALIZATION})),
+    "do_step": ("fmi2DoStep", frozenset({STEP_COMPLETE})),
+    "terminate": ("fmi2Terminate", frozenset({STEP_COMPLETE, STEP_FAILED})),
+    **{f"get_{t}": (f"fmi2Get{t.capitalize()}", _GET) for t in ("real", "integer", "boolean", "string")},
+    **{f"set_{t}": (f"fmi2Set{t.capitalize()}", _SET) for t in ("real", "integer", "boolean", "string")},
+}
+#: the state a successful call leaves (do_step: STEP_FAILED when it returns False, fmi2Discard)
+_AFTER = {"enter_initialization_mode": INITIALIZATION, "exit_initialization_mode": STEP_COMPLETE,
+          "do_step": STEP_COMPLETE, "terminate": TERMINATED}
+#: what FMI 2.0 allows in each state, for the refusal's message
+_WHEN = {
+    INSTANTIATED: "after fmi2Instantiate (or fmi2Reset)",
+    STEP_COMPLETE: "after fmi2ExitInitializationMode and each successful fmi2DoStep",
+}
+
+
+class Refused(ValueError):
+    """A call the slave refuses before doing anything (one FMI 2.0 does not allow in the state the
+    instance is in, or a change of a fixed parameter): the instance stays as it was. Through
+    pythonfmu 0.7 it is an error status (fmi2Fatal: that wrapper reports every Python exception
+    so; it has no way for a Python slave to return fmi2Error) with this message logged."""
+
+
+def _refusal(slave: Any, name: str) -> str:
+    function, states = ALLOWED[name]
+    state = slave._fmi_state
+    where = ", ".join(f"{s} ({_WHEN[s]})" if s in _WHEN else s for s in STATES if s in states)
+    hint = {TERMINATED: " after fmi2Terminate", ERROR: " after a failed call",
+            STEP_FAILED: " after a failed fmi2DoStep"}.get(state, "")
+    return (f"{type(slave).__name__}: {function} is not allowed in state {state}{hint}; FMI 2.0 allows it only in "
+            f"{where}")
+
+
+def _settable(slave: Any, vrs) -> None:
+    """FMI 2.0 lets a master set inputs and parameters, never an output or a calculated parameter."""
+    table = getattr(slave, "table", None)
+    if table is None:
+        return
+    fixed = slave.__dict__.get("_unsettable")
+    if fixed is None:  # once per instance: a set exchange is then one C-level disjointness test
+        fixed = slave._unsettable = frozenset(i for i, v in enumerate(table.variables)
+                                              if v.causality not in (PARAMETER, "input"))
+    if fixed.isdisjoint(vrs):
+        return
+    variables = table.variables
+    bad = [variables[i].name for i in vrs if i in fixed]
+    if bad:
+        raise Refused(f"{type(slave).__name__}: {', '.join(bad[:5])}{' ...' if len(bad) > 5 else ''} cannot be set: "
+                      "FMI 2.0 sets only inputs and parameters (not outputs or calculated parameters)")
+
+
+def follows_fmi_state_machine(cls):
+    """Class decorator for a pythonfmu slave: every entry point checks the instance's state
+    against FMI 2.0's co-simulation state machine (:data:`ALLOWED`) and refuses a call it does
+    not allow there (:class:`Refused`, naming the call, the state and where it is allowed), as it
+    refuses setting an output or a calculated parameter; a call that fails moves the instance to
+    the error state, where only reads (for debugging) and fmi2FreeInstance remain. Without it a
+    slave steps on after fmi2Terminate, steps before its initialisation and reads 0.0 from an
+    instance never initialised. pythonfmu's builder reads the start values from an instance it
+    has just made (to_xml): that one read is allowed. Apply it beneath survives_exceptions, so that
+    a refusal leaving an entry point is covered like any exception."""
+    cls._fmi_state = INSTANTIATED  # a class default: every new instance (and one made by fmi2Reset) starts here
+    for name in ALLOWED:
+        method = getattr(cls, name, None)
+        if method is None:
+            continue
+
+        def checked(self, *args, _method=method, _name=name, _allowed=ALLOWED[name][1],
+                    _sets=name.startswith("set_"), _after=_AFTER.get(name), **kwargs):
+            if self._fmi_state not in _allowed and not (self._fmi_state == INSTANTIATED and
+                                                         getattr(self, "_describing", False)):
+                raise Refused(_refusal(self, _name))
+            if _sets:
+                _settable(self, args[0] if args else kwargs.get("vrs", ()))
+            try:
+                result = _method(self, *args, **kwargs)
+            except Refused:
+                raise
+            except BaseException:
+                self._fmi_state = ERROR
+                raise
+            if _after is not None:
+                self._fmi_state = STEP_FAILED if _name == "do_step" and not result else _after
+            return result
+
+        checked.__name__ = name
+        checked.__doc__ = method.__doc__
+        setattr(cls, name, checked)
+    to_xml = cls.to_xml
+
+    def describing(self, *args, **kwargs):
+        self._describing = True
+        try:
+            return to_xml(self, *args, **kwargs)
+        finally:
+            self._describing = False
+
+    describing.__doc__ = to_xml.__doc__
+    cls.to_xml = describing
+    return cls
 
 
 # -- pythonfmu 0.7's double release on a Python exception ------------------------------------

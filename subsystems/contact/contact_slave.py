@@ -75,6 +75,7 @@ VARIABLES = fmu.VariableTable(fmu_variables())
 
 
 @fmu.survives_exceptions  # pythonfmu 0.7 releases objects twice on an exception
+@fmu.follows_fmi_state_machine  # refuses the calls FMI 2.0 does not allow in the instance's state
 class Contact(Fmi2Slave):
     author = "quakerail"
     description = ("Wheel-rail contact of Jin et al. (2016): profile-based contact search (tread and flange), "

@@ -134,6 +134,7 @@ def fmu_variables(design: Design, model: TrackBridgeModel) -> list[fmu.FmuVariab
 
 
 @fmu.survives_exceptions  # pythonfmu 0.7 releases objects twice on an exception
+@fmu.follows_fmi_state_machine  # refuses the calls FMI 2.0 does not allow in the instance's state
 class TrackBridge(Fmi2Slave):
     """The track_bridge unit. In initialisation mode it keeps its static state consistent with its
     inputs (FMI 2.0 lets a master set inputs there and read outputs that follow from them): a set

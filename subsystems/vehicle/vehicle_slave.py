@@ -64,6 +64,7 @@ VARIABLES = fmu.VariableTable(fmu_variables())
 
 
 @fmu.survives_exceptions  # pythonfmu 0.7 releases objects twice on an exception
+@fmu.follows_fmi_state_machine  # refuses the calls FMI 2.0 does not allow in the instance's state
 class Vehicle(Fmi2Slave):
     """The vehicle unit. In initialisation mode it keeps its static state consistent with its
     parameters and inputs (FMI 2.0 lets a master set them there and read outputs that follow from
