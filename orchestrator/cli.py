@@ -10,6 +10,7 @@ DEFAULT_FMU_DIR = Path("fmus")
 EXIT_INPUT_ERROR = 2
 EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
+EXIT_TERMINATED = 143   # 128 + SIGTERM
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -26,7 +27,18 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    """``orchestrator run``. SIGTERM is taken as Ctrl-C is: during the stepping it ends the run as
+    "interrupted" (what was recorded is written, exit 143), before or while writing it gives the
+    folder back with nothing kept (exit 143)."""
+    from orchestrator.master import sigterm_raises
+
+    with sigterm_raises():
+        return _run_command(args)
+
+
+def _run_command(args: argparse.Namespace) -> int:
     from orchestrator.config import ConfigError
+    from orchestrator.master import Terminated
     from orchestrator.fmi import FmuError
     from orchestrator.ground_motion import GroundMotionError
     from orchestrator.run import OutputError, run_scenario, summary_table
@@ -49,14 +61,18 @@ def _run(args: argparse.Namespace) -> int:
     except StaticStartError as exc:  # the units found no common rest state: nothing was run
         print(f"orchestrator run: error: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
-    except KeyboardInterrupt:  # before the stepping started or while writing: nothing kept
+    except KeyboardInterrupt as exc:  # before the stepping started or while writing: nothing kept
+        if isinstance(exc, Terminated):
+            print("orchestrator run: terminated by SIGTERM before the stepping or while writing the results; "
+                  "nothing kept", file=sys.stderr)
+            return EXIT_TERMINATED
         print("orchestrator run: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     print(summary_table(summary))
     print(f"results: {out_dir}")
     if summary["status"] == "interrupted":
         print(f"orchestrator run: {summary['message']}; what was recorded is in {out_dir}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if (summary.get("run") or {}).get("signal") == "SIGTERM" else EXIT_INTERRUPTED
     if summary["status"] != "completed":
         print(f"orchestrator run: {summary['message']}", file=sys.stderr)
         return EXIT_DIVERGED

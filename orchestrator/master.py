@@ -10,6 +10,7 @@ summary is built from the observers afterwards (orchestrator/summary.py).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import threading
@@ -92,26 +93,71 @@ def _check_overrides(system: System, config: CosimConfig) -> None:
 
 
 class CtrlC:
-    """Ctrl-C as a flag that the stepping loop reads between steps (main thread only; elsewhere
-    a no-op). A KeyboardInterrupt raised inside an FMU's Python code would come back as an FMU
-    error (a false divergence, or a "broken FMU" while loading): with this installed from before
-    the FMUs load, a Ctrl-C at any time ends the run as "interrupted" at its next step."""
+    """Ctrl-C (SIGINT) and SIGTERM (what ``timeout``, batch schedulers and ``docker stop`` send) as
+    a flag that the stepping loop reads between steps (main thread only; elsewhere a no-op). A
+    KeyboardInterrupt raised inside an FMU's Python code would come back as an FMU error (a false
+    divergence, or a "broken FMU" while loading), and SIGTERM's default action kills the process
+    with nothing recorded, its run folder still locked: with this installed from before the run
+    folder is claimed, either signal at any time ends the run as "interrupted" at its next step.
+    ``flag`` holds the signal numbers received."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
-        self.flag: list[bool] = []
-        self._previous = None
-        self._installed = False
+        self.flag: list[int] = []
+        self._previous: dict[int, object] = {}
 
     def __enter__(self) -> "CtrlC":
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, lambda signum, frame: self.flag.append(True))
-            self._installed = True
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, lambda signum, frame: self.flag.append(signum))
         return self
 
     def __exit__(self, *exc) -> None:
-        if self._installed:
-            signal.signal(signal.SIGINT, self._previous if self._previous is not None else signal.default_int_handler)
-            self._installed = False
+        for sig, previous in self._previous.items():
+            if previous is None:  # installed by no Python code
+                previous = signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL
+            signal.signal(sig, previous)
+        self._previous = {}
+
+    @property
+    def signal_name(self) -> str | None:
+        """'SIGTERM' or 'SIGINT', whichever came first; None if neither came."""
+        return signal.Signals(self.flag[0]).name if self.flag else None
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM outside the stepping (while the scenario is read or the results are written), as
+    Ctrl-C raises KeyboardInterrupt there: the run's claim on its folder is given back and nothing
+    half-written is kept. The command line installs it (:func:`sigterm_raises`)."""
+
+
+@contextlib.contextmanager
+def sigterm_raises():
+    """SIGTERM raises :class:`Terminated` in the main thread while this is active (a :class:`CtrlC`
+    inside it takes the signal over for the stepping)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def raise_terminated(signum, frame):
+        raise Terminated("SIGTERM")
+
+    previous = signal.signal(signal.SIGTERM, raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
+def _by_signal(info: dict, ctrl_c: CtrlC) -> dict:
+    """An interrupted run's info naming the signal that ended it ('signal': SIGINT or SIGTERM; the
+    message says "by SIGTERM" rather than "by the user")."""
+    if info.get("status") == "interrupted" and ctrl_c.signal_name is not None:
+        info["signal"] = ctrl_c.signal_name
+        if ctrl_c.signal_name == "SIGTERM":
+            info["message"] = info["message"].replace("interrupted by the user", "interrupted by SIGTERM")
+    return info
 
 
 class Master:
@@ -361,9 +407,9 @@ class Master:
                 elif unit.transport == "in-process":
                     unit.transport = f"in-process (compiled loop not used: {why})"
             if why is None:
-                return history, criteria, CompiledRun(sys_, self.h, sources, watch).simulate(n_steps)
+                return history, criteria, _by_signal(CompiledRun(sys_, self.h, sources, watch).simulate(n_steps), ctrl_c)
         info = simulate(ZhaiSequence(sys_, self.h), n_steps, sources, watch)
-        return history, criteria, info
+        return history, criteria, _by_signal(info, ctrl_c)
 
     def _bridge_end(self) -> float | None:
         """End of the bridge along the line, from the design summary the track_bridge unit

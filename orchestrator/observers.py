@@ -19,6 +19,7 @@ no meaningful Q/P; its danger shows in the uplift).
 from __future__ import annotations
 
 import math
+import signal
 from dataclasses import dataclass
 
 import numba
@@ -139,14 +140,17 @@ class StopAtDerailment(Observer):
 
 
 class Interrupt(Observer):
-    """Ends the run as "interrupted" at the first step after a Ctrl-C (``flag``: a list that the
-    SIGINT handler appends to, see master.CtrlC)."""
+    """Ends the run as "interrupted" at the first step after a Ctrl-C or a SIGTERM (``flag``: a
+    list that the signal handlers append the signal number to, see master.CtrlC)."""
 
     def __init__(self, flag: list):
         self.flag = flag
 
     def step_complete(self, n, t, values):
-        return Stop("interrupted", f"interrupted by the user at step {n} (t = {t:.6g} s)") if self.flag else None
+        if not self.flag:
+            return None
+        who = "SIGTERM" if self.flag[0] == signal.SIGTERM else "the user"
+        return Stop("interrupted", f"interrupted by {who} at step {n} (t = {t:.6g} s)")
 
 
 class Progress(Observer):

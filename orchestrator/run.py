@@ -105,6 +105,9 @@ class RunFolder:
         except OSError as exc:
             self.release(failed=True)
             raise OutputError(f"{self.out_dir}: cannot write the run directory: {exc.strerror or exc}") from None
+        except BaseException:  # Ctrl-C or SIGTERM while claiming: nothing is left behind
+            self.release(failed=True)
+            raise
 
     def _take_lock(self) -> None:
         """Create the lock exclusively; take over a stale one (its process is dead, or it is empty
@@ -136,8 +139,12 @@ class RunFolder:
             fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             return False
-        with os.fdopen(fd, "w") as f:
-            f.write(stamp)
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(stamp)
+        except BaseException:  # a full disk, a signal: no half-written lock is left to block the folder
+            self.lock.unlink(missing_ok=True)
+            raise
         self.locked = True
         return True
 

@@ -1,5 +1,6 @@
 """Ctrl-C during a run (issue 10): no traceback, what was recorded is written with status
-"interrupted", exit code 130, and no extracted FMU copy is left in the temp folder."""
+"interrupted", exit code 130, and no extracted FMU copy is left in the temp folder. SIGTERM is
+taken the same way (exit 143)."""
 from __future__ import annotations
 
 import json
@@ -73,3 +74,42 @@ def test_ctrl_c_while_the_units_load_leaves_no_extracted_copy(tmp_path, built_fm
     with pytest.raises(KeyboardInterrupt):
         System(load_config(scenario).units, factory)
     assert list((tmp_path / "tmp").iterdir()) == []
+
+
+@pytest.mark.slow
+def test_sigterm_is_taken_as_ctrl_c(tmp_path, built_fmus):
+    """SIGTERM (what timeout, batch schedulers and docker stop send) while the run steps: what was
+    recorded is written with status "interrupted" naming the signal, the folder's lock is given
+    back, the command exits 143, and a rerun onto the same folder with --force is accepted."""
+    scenario = tmp_path / "long.toml"
+    scenario.write_text(plain_track(120.0, out=None))
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "orchestrator.cli", "run", str(scenario), "--out", str(out)]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    seen = bytearray()
+    started = threading.Event()
+
+    def read_progress():  # tqdm's bar on stderr shows that the stepping loop runs
+        while chunk := proc.stderr.read1(256):
+            seen.extend(chunk)
+            if b"co-simulation:" in seen and b"step" in seen:
+                started.set()
+    reader = threading.Thread(target=read_progress, daemon=True)
+    reader.start()
+    assert started.wait(120), f"the run never started stepping: {seen.decode(errors='replace')[-2000:]}"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=120)
+    reader.join(10)
+    errors = seen.decode(errors="replace")
+    assert proc.returncode == 143, f"exit {proc.returncode}\n{errors[-3000:]}"
+    assert "Traceback" not in errors and "interrupted by SIGTERM" in errors
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["run"]["signal"] == "SIGTERM"
+    assert "interrupted by SIGTERM at step" in summary["message"]
+    assert 0.0 < summary["run"]["end_time_s"] < 120.0
+    assert not (tmp_path / ".run.lock").exists()
+    rerun = subprocess.run(command + ["--force", "--quiet", "--stop-time", "0.001"], capture_output=True, text=True,
+                           timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert json.loads((out / "summary.json").read_text())["status"] == "completed"
