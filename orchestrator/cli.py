@@ -30,9 +30,16 @@ def _run(args: argparse.Namespace) -> int:
     """``orchestrator run``. SIGTERM is taken as Ctrl-C is: during the stepping it ends the run as
     "interrupted" (what was recorded is written, exit 143), before or while writing it gives the
     folder back with nothing kept (exit 143)."""
-    from orchestrator.master import sigterm_raises
+    import warnings
 
-    with sigterm_raises():
+    from orchestrator.master import LargeOutputWarning, sigterm_raises
+
+    def show(message, category, *rest, **kw):
+        print(f"orchestrator run: warning: {message}", file=sys.stderr)
+
+    with sigterm_raises(), warnings.catch_warnings():
+        warnings.simplefilter("always", LargeOutputWarning)
+        warnings.showwarning = show
         return _run_command(args)
 
 
@@ -56,6 +63,8 @@ def _run_command(args: argparse.Namespace) -> int:
                                         progress=not args.quiet)
     except (ConfigError, GroundMotionError, InterfaceError, OutputError, FmuError, FileNotFoundError, BuildError,
             ParameterError) as exc:
+        if getattr(exc, "summary", None):  # the run ended but its results could not be written: show them
+            print(summary_table(exc.summary))
         print(f"orchestrator run: error: {exc}", file=sys.stderr)
         return EXIT_INPUT_ERROR
     except StaticStartError as exc:  # the units found no common rest state: nothing was run
@@ -109,6 +118,10 @@ def _ida(args: argparse.Namespace) -> int:
         result = run_study(study, progress=not args.quiet)
     except (StudyError, ConfigError) as exc:
         return refuse(str(exc))
+    except OSError as exc:  # a full disk while writing the study's outputs: each file is written whole
+        where = f" ({exc.filename})" if exc.filename else ""
+        return refuse(f"cannot write the study's results in {study.output}: {exc.strerror or exc}{where}; the runs "
+                      "finished so far are kept in its runs/ folder, and a rerun resumes them")
     print((study.output / ("table6.md" if study.speeds is None else "speeds.md")).read_text())
     if study.variants:
         print((study.output / "variants.md").read_text())

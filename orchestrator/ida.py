@@ -753,6 +753,7 @@ def scenario_line(study: Study) -> Line:
     try:
         with FmuUnit(tb.fmu) as unit:
             names = ("design.n_spans", "design.span")
+            unit.enter_initialization()  # FMI 2.0: calculated parameters are read from initialisation mode on
             design = unit.get_dict(names) if all(n in unit.variables for n in names) else dict.fromkeys(names, 0.0)
     except Exception as exc:  # noqa: BLE001 - FmuError, OSError ...: named
         raise StudyError(f"{tb.fmu}: cannot read the bridge design (design.n_spans, design.span): {exc}") from None
@@ -1373,7 +1374,7 @@ def write_study_results(result: StudyResult, title: str | None = None, sections:
     :func:`write_speed_results`, a study with variants's in :func:`orchestrator.variants.write_results`
     (which writes the base's through this function). ``title``: a first line of table6.md (a
     speed's or a variant's folder); ``sections``: markdown sections added to report.md."""
-    import csv
+    from orchestrator.reports import write_csv_rows, write_whole
 
     if result.study.speeds is not None:
         write_speed_results(result)
@@ -1387,12 +1388,9 @@ def write_study_results(result: StudyResult, title: str | None = None, sections:
     out.mkdir(parents=True, exist_ok=True)
     rows = table(result)
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    with (out / "table6.csv").open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
+    write_csv_rows(out / "table6.csv", rows, columns)
     stats_ = statistics(rows)
-    (out / "statistics.json").write_text(json.dumps(stats_, indent=2) + "\n")
+    write_whole(out / "statistics.json", json.dumps(stats_, indent=2) + "\n")
     lines = [] if title is None else [title, ""]
     lines += ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     for r in rows:
@@ -1416,10 +1414,10 @@ def write_study_results(result: StudyResult, title: str | None = None, sections:
         lines.append(f"\n{len(result.failed)} search(es) stopped on a run that failed for a software reason "
                      "(no DIG; not counted as a derailment; a rerun retries them):")
         lines += [f"- {rec} {case}: {failure_text(pga, why)}" for rec, case, pga, why in result.failed]
-    (out / "table6.md").write_text("\n".join(lines) + "\n")
+    write_whole(out / "table6.md", "\n".join(lines) + "\n")
     runs = [{"record": k[0], "case": k[1], "pga_g": k[2], "outcome": outcome(v, result.study.criterion), **v}
             for k, v in sorted(result.runs.items())]
-    (out / "runs.json").write_text(json.dumps(runs, indent=2) + "\n")
+    write_whole(out / "runs.json", json.dumps(runs, indent=2) + "\n")
     plot_study(result, rows, stats_)
     from orchestrator import study_report  # fragility, IDA curves, report.md; rewrites statistics.json
 
@@ -1504,7 +1502,7 @@ def write_speed_results(result: StudyResult) -> None:
     """A speed study's outputs: speeds.csv and speeds.md (DIG per record, case and speed, with the
     start used), dig_vs_speed.png, runs.json (every run, with its speed and x0), and per speed the
     usual Table 6 outputs in ``v<speed>/``."""
-    import csv
+    from orchestrator.reports import write_csv_rows, write_whole
 
     study = result.study
     out = study.output
@@ -1513,10 +1511,7 @@ def write_speed_results(result: StudyResult) -> None:
         write_study_results(speed_view(result, v), title=f"# Table 6 at {speed_label(v)} m/s (start positions: "
                                                           "../speeds.md)")
     rows = speed_table(result)
-    with (out / "speeds.csv").open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["record"])
-        writer.writeheader()
-        writer.writerows(rows)
+    write_csv_rows(out / "speeds.csv", rows, list(rows[0]) if rows else ["record"])
     maximum = study.search["maximum"]
     line = result.line
     lines = [f"# DIG against running speed (criterion {study.criterion}, start rule '{study.start}')", ""]
@@ -1564,12 +1559,12 @@ def write_speed_results(result: StudyResult) -> None:
         lines.append(f"\n{len(result.failed)} search(es) stopped on a run that failed for a software reason (no DIG; "
                      "left out of the medians and dig_vs_speed.png; a rerun retries them):")
         lines += [f"- {rec} {case}: {failure_text(pga, why)}" for rec, case, pga, why in result.failed]
-    (out / "speeds.md").write_text("\n".join(lines) + "\n")
+    write_whole(out / "speeds.md", "\n".join(lines) + "\n")
     runs = [{"record": k[0], "case": k[1], "speed_m_s": k[2], "x0_m": result.plans[(k[0], k[2])].x0, "pga_g": k[3],
              "on_bridge_through_strong_motion": result.plans[(k[0], k[2])].on_bridge,
              "outcome": outcome(v, study.criterion), **v}
             for k, v in sorted(result.runs.items())]
-    (out / "runs.json").write_text(json.dumps(runs, indent=2) + "\n")
+    write_whole(out / "runs.json", json.dumps(runs, indent=2) + "\n")
     plot_dig_vs_speed(result, rows, medians)
 
 
@@ -1578,6 +1573,7 @@ def plot_dig_vs_speed(result: StudyResult, rows: list[dict], medians: list[dict]
     the median across records thick; a record without derailment up to the maximum is an open
     triangle at the maximum, a point where the car is not on the bridge through the strong motion
     is crossed; failed searches are left out (counted in the panel's title and in speeds.md)."""
+    from orchestrator.reports import save_figure
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1626,11 +1622,11 @@ def plot_dig_vs_speed(result: StudyResult, rows: list[dict], medians: list[dict]
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, ncol=2, loc="upper left", bbox_to_anchor=(0.0, -0.16), frameon=False)
     fig.tight_layout()
-    fig.savefig(study.output / "dig_vs_speed.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, study.output / "dig_vs_speed.png")
 
 
 def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
+    from orchestrator.reports import save_figure
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1662,8 +1658,7 @@ def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=6, ncol=2)
         fig.tight_layout()
-        fig.savefig(out / fname, dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / fname)
     pairs = [(r["PDA_V_over_L"], r["Ir"]) for r in rows if r.get("Ir") is not None and r.get("PDA_V_over_L") is not None]
     fig, ax = plt.subplots(figsize=(5, 4))
     if pairs:
@@ -1672,8 +1667,7 @@ def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
     ax.set_ylabel("Ir = 1 - DIG(L+V)/DIG(L)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / "ir_vs_pda_ratio.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "ir_vs_pda_ratio.png")
     ir = np.sort([r["Ir"] for r in rows if r.get("Ir") is not None])
     fig, ax = plt.subplots(figsize=(5, 4))
     if ir.size:
@@ -1690,5 +1684,4 @@ def plot_study(result: StudyResult, rows: list[dict], stats_: dict) -> None:
         ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / "ir_cdf.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "ir_cdf.png")

@@ -15,6 +15,7 @@ import math
 import signal
 import threading
 from decimal import ROUND_FLOOR, Decimal
+from pathlib import Path
 
 import numpy as np
 
@@ -76,6 +77,74 @@ MAX_STEPS = 2e9
 IRREGULARITY_LEAD = 1.0
 IRREGULARITY_MARGIN = 100.0
 IRREGULARITY_ROUND = 100.0
+
+
+#: A time history above this size (bytes in memory) is announced with a warning before the run: it
+#: is kept in memory to the end (the compiled loop writes into it) and written as timeseries.csv,
+#: about twice as large again.
+HISTORY_WARN_BYTES = 2 ** 29  # 512 MiB
+#: memory the run needs beside its history (the units, their tables, the plots): a history that
+#: does not fit in the memory available less this is refused before any FMU loads
+RUN_RESERVE_BYTES = 2 ** 29
+#: largest size of one value in timeseries.csv ('%.10g' and its comma): the disk the file may need
+CSV_BYTES_PER_VALUE = 18
+
+
+class LargeOutputWarning(UserWarning):
+    """A run's time history is large (memory, or the disk its timeseries.csv needs)."""
+
+
+def available_memory() -> int | None:
+    """Bytes this process may still allocate: the least of the memory the kernel reports available
+    (MemAvailable), a cgroup's limit less its usage (containers, batch schedulers) and the
+    address-space limit (ulimit -v) less what is mapped; None where none of them can be read."""
+    import resource
+
+    found = []
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                found.append(int(line.split()[1]) * 1024)
+    except (OSError, ValueError, IndexError):
+        pass
+    for limit_file, usage_file in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+                                   ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
+                                    "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+        try:
+            limit = Path(limit_file).read_text().strip()
+            if limit.isdigit() and int(limit) < 1 << 60:  # 'max' or a huge number: no limit
+                found.append(max(int(limit) - int(Path(usage_file).read_text().strip()), 0))
+        except (OSError, ValueError):
+            pass
+    try:
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            mapped = int(Path("/proc/self/statm").read_text().split()[0]) * resource.getpagesize()
+            found.append(max(soft - mapped, 0))
+    except (OSError, ValueError, IndexError):
+        pass
+    return min(found) if found else None
+
+
+def _bytes(n: float) -> str:
+    for unit, size in (("TiB", 2 ** 40), ("GiB", 2 ** 30), ("MiB", 2 ** 20)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n / 1024:.3g} KiB"
+
+
+def _output_count(unit: "UnitConfig") -> int:  # noqa: F821 - config.UnitConfig
+    """Outputs of a unit's FMU, from its modelDescription.xml (nothing is loaded); the interface's
+    count for its role if the description cannot be read (a test's stand-in unit)."""
+    from fmpy import read_model_description
+
+    from subsystems.interface import role_variables
+
+    try:
+        md = read_model_description(str(unit.fmu))
+        return sum(1 for v in md.modelVariables if v.causality == "output")
+    except Exception:  # noqa: BLE001 - not a readable FMU: the interface's outputs are the least it has
+        return sum(1 for v in role_variables(unit.role) if v.causality == "output")
 
 
 def _check_overrides(system: System, config: CosimConfig) -> None:
@@ -176,6 +245,13 @@ class Master:
         self.ground = ground if ground is not None else from_config(config.ground_motion)
         self._stop_time = stop_time if stop_time is not None else config.stop_time
         self._duration()  # 'auto' without a record, or a record shorter than a step: refused before any FMU loads
+        from orchestrator.system import MASTER_SIGNALS
+
+        self._history_columns = 1 + len(MASTER_SIGNALS) + sum(_output_count(u) for u in config.units.values())
+        # the history's size before any FMU loads: exact with a stop time; with 'auto' the record's
+        # end bounds it (the car may leave the bridge before), so a refusal waits for the exact count
+        self._history_checked = self._check_history(int(math.floor(self._duration() / self.h + 1e-9)),
+                                                    exact=self._stop_time is not None)
         if unit_factory is None:
             from orchestrator.transport import unit_factory as transport_factory
 
@@ -380,11 +456,52 @@ class Master:
             ag_y[settle:settle + k], ag_z[settle:settle + k] = gm.lateral[:k], gm.vertical[:k]
         return ag_y, ag_z
 
+    # -- the time history's size ------------------------------------------------------------------
+    @property
+    def history_every(self) -> int:
+        """Steps between two rows of the history (the output interval in steps)."""
+        return max(1, int(round(self.config.output_interval / self.h)))
+
+    def history_size(self, n_steps: int | None = None) -> tuple[int, int]:
+        """(rows, columns) of the history of a run of ``n_steps`` steps (default: this run's)."""
+        n = self._n_steps() if n_steps is None else n_steps
+        return HistoryRecorder.rows_for(n, self.history_every), self._history_columns
+
+    def _check_history(self, n_steps: int, exact: bool) -> bool:
+        """Refuse (ConfigError) a history that does not fit in the memory available, warn
+        (LargeOutputWarning) above HISTORY_WARN_BYTES. ``exact``: ``n_steps`` is the run's (not an
+        upper bound): only then is it refused or announced. Returns whether it was checked."""
+        import warnings
+
+        rows, columns = self.history_size(n_steps)
+        size = 8.0 * rows * columns
+        available = available_memory()
+        fits = available is None or size <= available - RUN_RESERVE_BYTES
+        if not exact and (not fits or size > HISTORY_WARN_BYTES):
+            return False  # decided once the units have said where the run ends
+        what = (f"{rows:.4g} rows (every {self.config.output_interval:g} s over {n_steps * self.h:g} s) x {columns} "
+                f"variables = {_bytes(size)}")
+        if not fits:
+            budget = max(available - RUN_RESERVE_BYTES, 0.0)
+            interval = self.config.output_interval * size / max(min(budget, HISTORY_WARN_BYTES), 1.0)
+            raise ConfigError(
+                f"{self.config.path} [simulation].output_interval: the time history would hold {what} in memory, more "
+                f"than the {_bytes(available)} available (less {_bytes(RUN_RESERVE_BYTES)} for the run itself); "
+                f"raise output_interval (to about {interval:.2g} s for {_bytes(HISTORY_WARN_BYTES)}) or shorten the run")
+        if size > HISTORY_WARN_BYTES:
+            warnings.warn(LargeOutputWarning(
+                f"the time history holds {what} in memory (above {_bytes(HISTORY_WARN_BYTES)}), and up to "
+                f"{_bytes(rows * columns * CSV_BYTES_PER_VALUE)} as timeseries.csv; raise "
+                "[simulation].output_interval to shrink it"), stacklevel=3)
+        return True
+
     def _run(self, progress: bool, ctrl_c: "CtrlC", stop_at_derailment: bool = False,
              observers: tuple = ()) -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
         sys_ = self.system
         n_steps = self._n_steps()
-        history = HistoryRecorder(sys_.names, n_steps, max(1, int(round(self.config.output_interval / self.h))))
+        if not self._history_checked:  # 'auto': the exact size, still before it is allocated
+            self._history_checked = self._check_history(n_steps, exact=True)
+        history = HistoryRecorder(sys_.names, n_steps, self.history_every)
         criteria = CriteriaRecorder(sys_, self.static_loads, self.config.criteria)
         # the criteria first: an exceedance in the step where the run leaves physics still counts
         watch = [criteria, DivergenceGuard(sys_, DISPLACEMENT_BOUND), history, *observers]

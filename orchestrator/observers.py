@@ -381,8 +381,14 @@ class HistoryRecorder(Observer):
     def __init__(self, names: list[str], n_steps: int, every: int):
         self.names = ["time"] + list(names)
         self.every = every
-        self.rows = np.full((n_steps // every + 2, len(self.names)), np.nan)
+        self.rows = np.full((self.rows_for(n_steps, every), len(self.names)), np.nan)
         self.count = 0
+
+    @staticmethod
+    def rows_for(n_steps: int, every: int) -> int:
+        """Rows preallocated for a run of ``n_steps`` steps sampled every ``every`` steps (the
+        master checks their size before any FMU loads)."""
+        return n_steps // every + 2
 
     def record(self, step: int, t: float, values: np.ndarray) -> None:
         if step % self.every == 0 and self.count < self.rows.shape[0]:

@@ -31,9 +31,49 @@ def write_summary(path: Path, summary: dict) -> None:
             return str(obj)
         return obj
 
+    write_whole(path, json.dumps(clean(summary), indent=2, default=str) + "\n")
+
+
+def write_whole(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a reader sees the old file or the whole new one, never
+    half of it: written beside it and renamed over it; on a failure (a full disk) the partial
+    file is removed and the old one stays."""
     partial = path.with_name(f".{path.name}.part")
-    partial.write_text(json.dumps(clean(summary), indent=2, default=str) + "\n")
-    os.replace(partial, path)  # a reader never sees half a summary
+    try:
+        partial.write_text(text)
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+
+
+def save_figure(fig, path: Path, dpi: int = 110) -> None:
+    """Save a matplotlib figure as :func:`write_whole` writes text: the old file or the whole new
+    one, never half a PNG; the figure is closed either way."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    partial = path.with_name(f".{path.stem}.part{path.suffix}")  # the suffix tells matplotlib the format
+    try:
+        fig.savefig(partial, dpi=dpi)
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+
+
+def write_csv_rows(path: Path, rows: list[dict], columns: list[str]) -> None:
+    """A CSV table of ``rows`` (header ``columns``), written whole (:func:`write_whole`)."""
+    import csv
+    import io
+
+    buffer = io.StringIO(newline="")
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(rows)
+    write_whole(path, buffer.getvalue())
 
 
 def summary_table(summary: dict) -> str:
@@ -77,8 +117,7 @@ def plot_run(directory: Path, history: HistoryRecorder, summary: dict) -> list[P
     def save(fig, name):
         path = directory / name
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        save_figure(fig, path)
         files.append(path)
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)

@@ -36,6 +36,16 @@ class OutputExistsError(OutputError, FileExistsError):
     """The run directory exists already; results are never overwritten without force."""
 
 
+class ResultsNotWritten(OutputError):
+    """The run ended but its results could not be written (a full disk, a quota, a folder gone):
+    nothing half-written is left, an earlier run's results in the folder are kept, and the run's
+    summary (``summary``) is carried so that the caller can still show its verdict."""
+
+    def __init__(self, message: str, summary: dict):
+        super().__init__(message)
+        self.summary = summary
+
+
 def _inputs(config: CosimConfig) -> list[Path]:
     """Every file the scenario reads: the scenario itself, the FMUs, record files, a measured
     track irregularity."""
@@ -170,16 +180,23 @@ class RunFolder:
     def staging(self) -> Path:
         return Path(tempfile.mkdtemp(prefix=f".{self.out_dir.name}.", dir=self.out_dir.parent))
 
-    def publish(self, staging: Path, status: str = "complete") -> Path:
-        """Swap the results in: the old folder goes only after the new one is written. An
-        interrupted run never replaces the complete results of an earlier one: it is published
-        beside them, in ``<name>-interrupted`` (or ``-interrupted-2`` ...). Returns the folder."""
-        self._write_marker(status, staging)
-        target = self.out_dir
+    def destination(self, status: str = "complete") -> Path:
+        """Where :meth:`publish` puts results of this status: the run's folder, except that an
+        interrupted run never replaces the complete results of an earlier one: it goes beside
+        them, to ``<name>-interrupted`` (or ``-interrupted-2`` ...)."""
         if status == "interrupted" and not self.created and self.out_dir.exists():
             target, k = self.out_dir.with_name(f"{self.out_dir.name}-interrupted"), 2
             while target.exists():
                 target, k = self.out_dir.with_name(f"{self.out_dir.name}-interrupted-{k}"), k + 1
+            return target
+        return self.out_dir
+
+    def publish(self, staging: Path, status: str = "complete", target: Path | None = None) -> Path:
+        """Swap the results in at ``target`` (default: :meth:`destination`): the old folder goes
+        only after the new one is written. Returns the folder."""
+        self._write_marker(status, staging)
+        target = self.destination(status) if target is None else target
+        if target != self.out_dir:
             staging.rename(target)
             return target
         if not target.exists():  # the claimed folder was removed meanwhile
@@ -210,6 +227,26 @@ class RunFolder:
             self.locked = False
 
 
+def _check_disk(out_dir: Path, master: Master) -> None:
+    """Warn (LargeOutputWarning) when timeseries.csv may need more than the disk holds free where
+    the run writes (an upper bound: every value at its longest; a full disk then ends the run as a
+    named error with nothing half-written, see run_config)."""
+    import warnings
+
+    from orchestrator.master import CSV_BYTES_PER_VALUE, LargeOutputWarning, _bytes
+
+    rows, columns = master.history_size()
+    need = rows * columns * CSV_BYTES_PER_VALUE
+    try:
+        free = shutil.disk_usage(out_dir.parent).free
+    except OSError:
+        return
+    if need > free:
+        warnings.warn(LargeOutputWarning(
+            f"timeseries.csv may take up to {_bytes(need)} ({rows:.4g} rows x {columns} variables), more than the "
+            f"{_bytes(free)} free on {out_dir.parent}; raise [simulation].output_interval or free space"), stacklevel=2)
+
+
 def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: float | None = None,
                force: bool = False, progress: bool = True, plots: bool | None = None,
                ground=None) -> tuple[dict, Path]:
@@ -217,7 +254,8 @@ def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: floa
 
     ``ground`` (a GroundMotion) replaces the scenario's record. The folder is claimed before any
     FMU is loaded; the results appear in it only when the run is over (a diverged run writes what
-    it recorded, with its status)."""
+    it recorded, with its status). Results that cannot be written (a full disk) raise
+    ResultsNotWritten: nothing half-written is kept, an earlier run's results stay as they were."""
     out_dir = Path(out_dir) if out_dir is not None else config.output_directory
     claim = RunFolder(out_dir, config, force)
     ok = False
@@ -225,23 +263,36 @@ def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: floa
         with CtrlC() as ctrl_c:  # a Ctrl-C while the FMUs load ends the run at its first step
             master = Master(config, stop_time=stop_time, ground=ground)
             try:
+                _check_disk(claim.out_dir, master)
                 history, recorder, info = master.run(progress=progress, ctrl_c=ctrl_c)
                 summary = summarise(master, history, recorder, info)
             finally:
                 master.close()
-        staging = claim.staging()
+        status = "interrupted" if summary["status"] == "interrupted" else "complete"
+        staging, writing = None, "the staging folder"
         try:
-            summary["output_directory"] = str(claim.out_dir.resolve())
-            write_csv(staging / "timeseries.csv", history)
+            staging = claim.staging()
+            target = claim.destination(status)
+            summary["output_directory"] = str(target.resolve())
+            writing = "timeseries.csv"
+            write_csv(staging / writing, history)
             if config.plots if plots is None else plots:
+                writing = "the plots"
                 summary["plots"] = [p.name for p in plot_run(staging, history, summary)]
-            write_summary(staging / "summary.json", summary)
-            where = claim.publish(staging, "interrupted" if summary["status"] == "interrupted" else "complete")
-            if where != claim.out_dir:
-                summary["output_directory"] = str(where.resolve())
-                write_summary(where / "summary.json", summary)
+            writing = "summary.json"
+            write_summary(staging / writing, summary)
+            writing = "the run marker"
+            claim.publish(staging, status, target)
+        except OSError as exc:  # a full disk, a quota: a named error, nothing half-written is kept
+            if staging is not None:
+                shutil.rmtree(staging, ignore_errors=True)
+            kept = "nothing of this run was kept" + ("" if claim.created else "; the results there before are unchanged")
+            ended = summary["status"] + (f" ({summary['message']})" if summary.get("message") else "")
+            raise ResultsNotWritten(f"{claim.out_dir}: cannot write the results: {exc.strerror or exc} (writing "
+                                    f"{writing}); {kept}. The run itself {ended}", summary) from None
         except BaseException:
-            shutil.rmtree(staging, ignore_errors=True)
+            if staging is not None:
+                shutil.rmtree(staging, ignore_errors=True)
             raise
         ok = True
     finally:
@@ -254,4 +305,5 @@ def run_scenario(path: Path | str, out_dir: Path | None = None, stop_time: float
     return run_config(load_config(path), out_dir, stop_time, force, progress)
 
 
-__all__ = ["run_config", "run_scenario", "summary_table", "OutputError", "OutputExistsError", "RUN_MARKER"]
+__all__ = ["run_config", "run_scenario", "summary_table", "OutputError", "OutputExistsError", "ResultsNotWritten",
+           "RUN_MARKER"]

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.fragility import FragilityError, fit_lognormal
+from orchestrator.reports import save_figure, write_whole
 
 #: the method of the fragility fits, cited in statistics.json and report.md
 CITATION = ("Baker, J. W. (2015). Efficient analytical fragility function fitting using dynamic structural "
@@ -266,8 +267,7 @@ def plot_fragility(result, frag: dict, path: Path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6.5, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _wrap(text: str, width: int) -> str:
@@ -447,8 +447,7 @@ def plot_ida_curves(result, measure: Measure, path: Path) -> dict:
         summary[case] = {"fractiles": fr, "crossings": limit_crossings(fr, limit), "n_records": len(curves),
                          "failed": failed_, "unfinished": unfinished}
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
     return summary
 
 
@@ -598,9 +597,9 @@ def write(result, rows: list[dict] | None = None, stats_: dict | None = None, se
     rows = table(result) if rows is None else rows
     stats_ = statistics(rows) if stats_ is None else stats_
     frag = fragilities(result, rows)
-    (out / "statistics.json").write_text(json.dumps(_jsonable({**stats_, "fragility": frag}), indent=2) + "\n")
+    write_whole(out / "statistics.json", json.dumps(_jsonable({**stats_, "fragility": frag}), indent=2) + "\n")
     measure = measure_of(result.study)
     plot_fragility(result, frag, out / "fragility.png")
     ida = plot_ida_curves(result, measure, out / "ida_curves.png")
-    (out / "report.md").write_text(report_markdown(result, rows, stats_, frag, ida, measure, sections=sections))
+    write_whole(out / "report.md", report_markdown(result, rows, stats_, frag, ida, measure, sections=sections))
     return frag

@@ -30,7 +30,6 @@ Variants and ``[study] running_speeds`` are not combined.
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 import unicodedata
@@ -40,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator import ida
+from orchestrator.reports import save_figure, write_csv_rows, write_whole
 from orchestrator.config import IRREGULARITY_PARAMETERS, ROLES, ConfigError, Key, _show, check_table
 
 #: the folder of the variants (outputs and runs) in the study folder
@@ -501,8 +501,7 @@ def plot_tornado(result, rows: list[dict], path: Path) -> None:
         ax.set_title(f"case {case}: base mean DIG " + ("n/a" if base is None else f"{base:.3f} g"), fontsize=9)
         ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def write_results(result) -> None:
@@ -521,10 +520,7 @@ def write_results(result) -> None:
     out = study.output
     out.mkdir(parents=True, exist_ok=True)
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    with (out / "variants.csv").open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-    (out / "variants.md").write_text(markdown(result, rows, result.variant_plans))
+    write_csv_rows(out / "variants.csv", rows, columns)
+    write_whole(out / "variants.md", markdown(result, rows, result.variant_plans))
     plot_tornado(result, rows, out / "variants.png")
     ida.write_study_results(views[0][1], sections=(report_section(result, rows),))

@@ -24,6 +24,7 @@ DESIGN_NAMES = ("design.n_spans", "design.span", "design.pier_height", "design.f
 
 def design(path) -> dict[str, float]:
     with FmuUnit(path) as unit:
+        unit.enter_initialization()  # FMI 2.0: values are read from initialisation mode on
         return unit.get_dict(DESIGN_NAMES)
 
 

@@ -75,6 +75,8 @@ def free_vibration(path: pathlib.Path, kind: str, duration: float = RECORD, h: f
         raise ValueError(f"kind must be 'vertical' or 'lateral', got {kind!r}")
     unit = FmuUnit(path)
     try:
+        # FMI 2.0: values are read from initialisation mode on; the inputs are set before it ends
+        unit.enter_initialization(0.0, parameters={"static_start": 0.0})
         summary_names = [n for n in unit.variables if n.startswith("design.")]
         summary = unit.get_dict(summary_names)
         span = unit.get_dict(["monitor_span"])["monitor_span"]
@@ -86,7 +88,8 @@ def free_vibration(path: pathlib.Path, kind: str, duration: float = RECORD, h: f
             pulse[5] = pulse[6] = IMPULSE_FORCE / 2
         else:
             pulse[0] = GROUND_PULSE
-        unit.initialize(0.0, parameters={"static_start": 0.0}, inputs=dict(zip(names, rest)))
+        unit.set_values(dict(zip(names, rest)))
+        unit.exit_initialization()
         in_refs = unit.refs(names)
         out_ref = unit.refs(["monitor.z" if kind == "vertical" else "monitor.y"])
         n, n_pulse = int(round(duration / h)), int(round(PULSE / h))
