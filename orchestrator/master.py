@@ -166,8 +166,8 @@ class CtrlC:
     a flag that the stepping loop reads between steps (main thread only; elsewhere a no-op). A
     KeyboardInterrupt raised inside an FMU's Python code would come back as an FMU error (a false
     divergence, or a "broken FMU" while loading), and SIGTERM's default action kills the process
-    with nothing recorded, its run folder still locked: with this installed from before the run
-    folder is claimed, either signal at any time ends the run as "interrupted" at its next step.
+    with nothing recorded, its run folder still locked: with this installed from before the FMUs
+    load, either signal at any time ends the run as "interrupted" at its next step.
     ``flag`` holds the signal numbers received."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)

@@ -281,7 +281,7 @@ def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: floa
                 summary["plots"] = [p.name for p in plot_run(staging, history, summary)]
             writing = "summary.json"
             write_summary(staging / writing, summary)
-            writing = "the run marker"
+            writing = "the run marker, or moving the results in"
             claim.publish(staging, status, target)
         except OSError as exc:  # a full disk, a quota: a named error, nothing half-written is kept
             if staging is not None:
@@ -289,7 +289,7 @@ def run_config(config: CosimConfig, out_dir: Path | None = None, stop_time: floa
             kept = "nothing of this run was kept" + ("" if claim.created else "; the results there before are unchanged")
             ended = summary["status"] + (f" ({summary['message']})" if summary.get("message") else "")
             raise ResultsNotWritten(f"{claim.out_dir}: cannot write the results: {exc.strerror or exc} (writing "
-                                    f"{writing}); {kept}. The run itself {ended}", summary) from None
+                                    f"{writing}); {kept}. The run's status: {ended}", summary) from None
         except BaseException:
             if staging is not None:
                 shutil.rmtree(staging, ignore_errors=True)

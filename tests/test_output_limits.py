@@ -1,8 +1,8 @@
-"""Output that does not fit (issue: nothing stale, nothing silent): a time history larger than the
-memory is refused before any FMU loads (exit 2, naming output_interval), a large one is announced;
-a full disk ends a run as a named error (exit 2) that keeps nothing half-written and leaves an
-earlier run's results as they were, and ends a study the same way. The full disk is simulated by
-writes that raise OSError(ENOSPC)."""
+"""Output that does not fit: a time history larger than the memory is refused before any FMU
+loads (exit 2, naming output_interval), a large one is announced; a full disk ends a run as a
+named error (exit 2) that keeps nothing half-written and leaves an earlier run's results as they
+were, and ends a study the same way. The full disk is simulated by writes that raise
+OSError(ENOSPC)."""
 from __future__ import annotations
 
 import errno
@@ -65,7 +65,7 @@ def test_full_disk_is_a_named_error_that_keeps_the_earlier_results(tmp_path, mon
     assert "Traceback" not in captured.err and len(lines) == 1
     assert lines[0].startswith(f"orchestrator run: error: {out}: cannot write the results: No space left on device "
                                "(writing timeseries.csv)")
-    assert "the results there before are unchanged" in lines[0] and "The run itself completed" in lines[0]
+    assert "the results there before are unchanged" in lines[0] and "The run's status: completed" in lines[0]
     assert "verdict: no derailment" in captured.out  # what the run found is shown, not lost
     assert snapshot(tmp_path) == before  # the earlier results whole; no staging folder or lock left
 

@@ -286,7 +286,7 @@ ALLOWED = {
 #: the state a successful call leaves (do_step: STEP_FAILED when it returns False, fmi2Discard)
 _AFTER = {"enter_initialization_mode": INITIALIZATION, "exit_initialization_mode": STEP_COMPLETE,
           "do_step": STEP_COMPLETE, "terminate": TERMINATED}
-#: what FMI 2.0 allows in each state, for the refusal's message
+#: when an instance is in a state, for the refusal's message
 _WHEN = {
     INSTANTIATED: "after fmi2Instantiate (or fmi2Reset)",
     STEP_COMPLETE: "after fmi2ExitInitializationMode and each successful fmi2DoStep",
@@ -333,9 +333,9 @@ def follows_fmi_state_machine(cls):
     against FMI 2.0's co-simulation state machine (:data:`ALLOWED`) and refuses a call it does
     not allow there (:class:`Refused`, naming the call, the state and where it is allowed), as it
     refuses setting an output or a calculated parameter; a call that fails moves the instance to
-    the error state, where only reads (for debugging) and fmi2FreeInstance remain. Without it a
-    slave steps on after fmi2Terminate, steps before its initialisation and reads 0.0 from an
-    instance never initialised. pythonfmu's builder reads the start values from an instance it
+    the error state, where only reads (for debugging) and fmi2FreeInstance remain. So a slave never
+    steps after fmi2Terminate or before its initialisation, and never hands out values (0.0) it
+    has not computed. pythonfmu's builder reads the start values from an instance it
     has just made (to_xml): that one read is allowed. Apply it beneath survives_exceptions, so that
     a refusal leaving an entry point is covered like any exception."""
     cls._fmi_state = INSTANTIATED  # a class default: every new instance (and one made by fmi2Reset) starts here
