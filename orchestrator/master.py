@@ -10,10 +10,12 @@ summary is built from the observers afterwards (orchestrator/summary.py).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import threading
 from decimal import ROUND_FLOOR, Decimal
+from pathlib import Path
 
 import numpy as np
 
@@ -77,6 +79,74 @@ IRREGULARITY_MARGIN = 100.0
 IRREGULARITY_ROUND = 100.0
 
 
+#: A time history above this size (bytes in memory) is announced with a warning before the run: it
+#: is kept in memory to the end (the compiled loop writes into it) and written as timeseries.csv,
+#: about twice as large again.
+HISTORY_WARN_BYTES = 2 ** 29  # 512 MiB
+#: memory the run needs beside its history (the units, their tables, the plots): a history that
+#: does not fit in the memory available less this is refused before any FMU loads
+RUN_RESERVE_BYTES = 2 ** 29
+#: largest size of one value in timeseries.csv ('%.10g' and its comma): the disk the file may need
+CSV_BYTES_PER_VALUE = 18
+
+
+class LargeOutputWarning(UserWarning):
+    """A run's time history is large (memory, or the disk its timeseries.csv needs)."""
+
+
+def available_memory() -> int | None:
+    """Bytes this process may still allocate: the least of the memory the kernel reports available
+    (MemAvailable), a cgroup's limit less its usage (containers, batch schedulers) and the
+    address-space limit (ulimit -v) less what is mapped; None where none of them can be read."""
+    import resource
+
+    found = []
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                found.append(int(line.split()[1]) * 1024)
+    except (OSError, ValueError, IndexError):
+        pass
+    for limit_file, usage_file in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+                                   ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
+                                    "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+        try:
+            limit = Path(limit_file).read_text().strip()
+            if limit.isdigit() and int(limit) < 1 << 60:  # 'max' or a huge number: no limit
+                found.append(max(int(limit) - int(Path(usage_file).read_text().strip()), 0))
+        except (OSError, ValueError):
+            pass
+    try:
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            mapped = int(Path("/proc/self/statm").read_text().split()[0]) * resource.getpagesize()
+            found.append(max(soft - mapped, 0))
+    except (OSError, ValueError, IndexError):
+        pass
+    return min(found) if found else None
+
+
+def _bytes(n: float) -> str:
+    for unit, size in (("TiB", 2 ** 40), ("GiB", 2 ** 30), ("MiB", 2 ** 20)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n / 1024:.3g} KiB"
+
+
+def _output_count(unit: "UnitConfig") -> int:  # noqa: F821 - config.UnitConfig
+    """Outputs of a unit's FMU, from its modelDescription.xml (nothing is loaded); the interface's
+    count for its role if the description cannot be read (a test's stand-in unit)."""
+    from fmpy import read_model_description
+
+    from subsystems.interface import role_variables
+
+    try:
+        md = read_model_description(str(unit.fmu))
+        return sum(1 for v in md.modelVariables if v.causality == "output")
+    except Exception:  # noqa: BLE001 - not a readable FMU: the interface's outputs are the least it has
+        return sum(1 for v in role_variables(unit.role) if v.causality == "output")
+
+
 def _check_overrides(system: System, config: CosimConfig) -> None:
     for role, unit_cfg in config.units.items():
         unit = system.units[role]
@@ -92,26 +162,71 @@ def _check_overrides(system: System, config: CosimConfig) -> None:
 
 
 class CtrlC:
-    """Ctrl-C as a flag that the stepping loop reads between steps (main thread only; elsewhere
-    a no-op). A KeyboardInterrupt raised inside an FMU's Python code would come back as an FMU
-    error (a false divergence, or a "broken FMU" while loading): with this installed from before
-    the FMUs load, a Ctrl-C at any time ends the run as "interrupted" at its next step."""
+    """Ctrl-C (SIGINT) and SIGTERM (what ``timeout``, batch schedulers and ``docker stop`` send) as
+    a flag that the stepping loop reads between steps (main thread only; elsewhere a no-op). A
+    KeyboardInterrupt raised inside an FMU's Python code would come back as an FMU error (a false
+    divergence, or a "broken FMU" while loading), and SIGTERM's default action kills the process
+    with nothing recorded, its run folder still locked: with this installed from before the FMUs
+    load, either signal at any time ends the run as "interrupted" at its next step.
+    ``flag`` holds the signal numbers received."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
-        self.flag: list[bool] = []
-        self._previous = None
-        self._installed = False
+        self.flag: list[int] = []
+        self._previous: dict[int, object] = {}
 
     def __enter__(self) -> "CtrlC":
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, lambda signum, frame: self.flag.append(True))
-            self._installed = True
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, lambda signum, frame: self.flag.append(signum))
         return self
 
     def __exit__(self, *exc) -> None:
-        if self._installed:
-            signal.signal(signal.SIGINT, self._previous if self._previous is not None else signal.default_int_handler)
-            self._installed = False
+        for sig, previous in self._previous.items():
+            if previous is None:  # installed by no Python code
+                previous = signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL
+            signal.signal(sig, previous)
+        self._previous = {}
+
+    @property
+    def signal_name(self) -> str | None:
+        """'SIGTERM' or 'SIGINT', whichever came first; None if neither came."""
+        return signal.Signals(self.flag[0]).name if self.flag else None
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM outside the stepping (while the scenario is read or the results are written), as
+    Ctrl-C raises KeyboardInterrupt there: the run's claim on its folder is given back and nothing
+    half-written is kept. The command line installs it (:func:`sigterm_raises`)."""
+
+
+@contextlib.contextmanager
+def sigterm_raises():
+    """SIGTERM raises :class:`Terminated` in the main thread while this is active (a :class:`CtrlC`
+    inside it takes the signal over for the stepping)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def raise_terminated(signum, frame):
+        raise Terminated("SIGTERM")
+
+    previous = signal.signal(signal.SIGTERM, raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
+def _by_signal(info: dict, ctrl_c: CtrlC) -> dict:
+    """An interrupted run's info naming the signal that ended it ('signal': SIGINT or SIGTERM; the
+    message says "by SIGTERM" rather than "by the user")."""
+    if info.get("status") == "interrupted" and ctrl_c.signal_name is not None:
+        info["signal"] = ctrl_c.signal_name
+        if ctrl_c.signal_name == "SIGTERM":
+            info["message"] = info["message"].replace("interrupted by the user", "interrupted by SIGTERM")
+    return info
 
 
 class Master:
@@ -130,6 +245,13 @@ class Master:
         self.ground = ground if ground is not None else from_config(config.ground_motion)
         self._stop_time = stop_time if stop_time is not None else config.stop_time
         self._duration()  # 'auto' without a record, or a record shorter than a step: refused before any FMU loads
+        from orchestrator.system import MASTER_SIGNALS
+
+        self._history_columns = 1 + len(MASTER_SIGNALS) + sum(_output_count(u) for u in config.units.values())
+        # the history's size before any FMU loads: exact with a stop time; with 'auto' the record's
+        # end bounds it (the car may leave the bridge before), so a refusal waits for the exact count
+        self._history_checked = self._check_history(int(math.floor(self._duration() / self.h + 1e-9)),
+                                                    exact=self._stop_time is not None)
         if unit_factory is None:
             from orchestrator.transport import unit_factory as transport_factory
 
@@ -207,6 +329,13 @@ class Master:
             x_end = veh["ws1.x"] + max(veh["speed"], 0.0) * self._duration()
             need = max(self._bridge_end() or 0.0, x_end) + IRREGULARITY_MARGIN - start
             length = IRREGULARITY_ROUND * (math.floor(max(need, cfg.wavelength_max) / IRREGULARITY_ROUND) + 1)
+        problem = irr.extent_problem(cfg.wavelength_min, cfg.wavelength_max, length)
+        if problem is not None:  # the default length (the user's is checked with the scenario)
+            key, why = problem
+            raise ConfigError(f"{self.config.path} [track.irregularity].{key}: {why}"
+                              + ("" if cfg.length is not None else
+                                 f" (the default length covers the line from {start:g} m to 100 m beyond the bridge "
+                                 "or wheelset 1 at the stop time)"))
         params.update({"irregularity_seed": float(cfg.seed), "irregularity_wavelength_min": cfg.wavelength_min,
                        "irregularity_wavelength_max": cfg.wavelength_max, "irregularity_start": float(start),
                        "irregularity_length": float(length)})
@@ -327,11 +456,52 @@ class Master:
             ag_y[settle:settle + k], ag_z[settle:settle + k] = gm.lateral[:k], gm.vertical[:k]
         return ag_y, ag_z
 
+    # -- the time history's size ------------------------------------------------------------------
+    @property
+    def history_every(self) -> int:
+        """Steps between two rows of the history (the output interval in steps)."""
+        return max(1, int(round(self.config.output_interval / self.h)))
+
+    def history_size(self, n_steps: int | None = None) -> tuple[int, int]:
+        """(rows, columns) of the history of a run of ``n_steps`` steps (default: this run's)."""
+        n = self._n_steps() if n_steps is None else n_steps
+        return HistoryRecorder.rows_for(n, self.history_every), self._history_columns
+
+    def _check_history(self, n_steps: int, exact: bool) -> bool:
+        """Refuse (ConfigError) a history that does not fit in the memory available, warn
+        (LargeOutputWarning) above HISTORY_WARN_BYTES. ``exact``: ``n_steps`` is the run's (not an
+        upper bound): only then is it refused or announced. Returns whether it was checked."""
+        import warnings
+
+        rows, columns = self.history_size(n_steps)
+        size = 8.0 * rows * columns
+        available = available_memory()
+        fits = available is None or size <= available - RUN_RESERVE_BYTES
+        if not exact and (not fits or size > HISTORY_WARN_BYTES):
+            return False  # decided once the units have said where the run ends
+        what = (f"{rows:.4g} rows (every {self.config.output_interval:g} s over {n_steps * self.h:g} s) x {columns} "
+                f"variables = {_bytes(size)}")
+        if not fits:
+            budget = max(available - RUN_RESERVE_BYTES, 0.0)
+            interval = self.config.output_interval * size / max(min(budget, HISTORY_WARN_BYTES), 1.0)
+            raise ConfigError(
+                f"{self.config.path} [simulation].output_interval: the time history would hold {what} in memory, more "
+                f"than the {_bytes(available)} available (less {_bytes(RUN_RESERVE_BYTES)} for the run itself); "
+                f"raise output_interval (to about {interval:.2g} s for {_bytes(HISTORY_WARN_BYTES)}) or shorten the run")
+        if size > HISTORY_WARN_BYTES:
+            warnings.warn(LargeOutputWarning(
+                f"the time history holds {what} in memory (above {_bytes(HISTORY_WARN_BYTES)}), and up to "
+                f"{_bytes(rows * columns * CSV_BYTES_PER_VALUE)} as timeseries.csv; raise "
+                "[simulation].output_interval to shrink it"), stacklevel=3)
+        return True
+
     def _run(self, progress: bool, ctrl_c: "CtrlC", stop_at_derailment: bool = False,
              observers: tuple = ()) -> tuple[HistoryRecorder, CriteriaRecorder, dict]:
         sys_ = self.system
         n_steps = self._n_steps()
-        history = HistoryRecorder(sys_.names, n_steps, max(1, int(round(self.config.output_interval / self.h))))
+        if not self._history_checked:  # 'auto': the exact size, still before it is allocated
+            self._history_checked = self._check_history(n_steps, exact=True)
+        history = HistoryRecorder(sys_.names, n_steps, self.history_every)
         criteria = CriteriaRecorder(sys_, self.static_loads, self.config.criteria)
         # the criteria first: an exceedance in the step where the run leaves physics still counts
         watch = [criteria, DivergenceGuard(sys_, DISPLACEMENT_BOUND), history, *observers]
@@ -354,9 +524,9 @@ class Master:
                 elif unit.transport == "in-process":
                     unit.transport = f"in-process (compiled loop not used: {why})"
             if why is None:
-                return history, criteria, CompiledRun(sys_, self.h, sources, watch).simulate(n_steps)
+                return history, criteria, _by_signal(CompiledRun(sys_, self.h, sources, watch).simulate(n_steps), ctrl_c)
         info = simulate(ZhaiSequence(sys_, self.h), n_steps, sources, watch)
-        return history, criteria, info
+        return history, criteria, _by_signal(info, ctrl_c)
 
     def _bridge_end(self) -> float | None:
         """End of the bridge along the line, from the design summary the track_bridge unit
