@@ -62,6 +62,7 @@ def bench_fmu(path: Path, n_steps: int) -> tuple[float, list[str]]:
 
 
 def bench_kernel(n_steps: int) -> tuple[float, int, int]:
+    from subsystems.interface import TRACK_IN_FORCES, TRACK_IN_POSITIONS, TRACK_IN_SPEED
     from subsystems.track_bridge.kernels import N_INPUTS, N_OUTPUTS, empty_state, pack_outputs, track_bridge_step
     from subsystems.track_bridge.model import build_model, scratch
     from subsystems.track_bridge.parameters import DESIGNS_DIR
@@ -72,14 +73,16 @@ def bench_kernel(n_steps: int) -> tuple[float, int, int]:
     mon = model.monitor_rows(16)
     args = model.kernel_args()
     inp = np.zeros(N_INPUTS)
-    inp[6:] = np.tile([2.0e3, 7.0e4], 8)
+    positions = slice(TRACK_IN_POSITIONS, TRACK_IN_POSITIONS + 4)
+    inp[TRACK_IN_FORCES:TRACK_IN_FORCES + 16] = np.tile([2.0e3, 7.0e4], 8)
+    inp[TRACK_IN_SPEED] = SPEED
     out = np.zeros(N_OUTPUTS)
-    inp[2:6] = START + WHEELSET_OFFSETS
+    inp[positions] = START + WHEELSET_OFFSETS
     track_bridge_step(x, v, a, a_prev, inp, H, True, *args, rows, deck)  # compile / load cache
     pack_outputs(x, v, a, inp, rows, mon, out)
     t0 = time.perf_counter()
     for n in range(n_steps):
-        inp[2:6] = START + 30.0 + WHEELSET_OFFSETS + SPEED * n * H
+        inp[positions] = START + 30.0 + WHEELSET_OFFSETS + SPEED * n * H
         track_bridge_step(x, v, a, a_prev, inp, H, False, *args, rows, deck)
         pack_outputs(x, v, a, inp, rows, mon, out)
     elapsed = time.perf_counter() - t0
