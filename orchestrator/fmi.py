@@ -6,6 +6,7 @@ loop. Messages the FMU logs are kept (``messages``) so that an error can name it
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
 import os
 import shutil
@@ -79,6 +80,25 @@ def fmu_problem(path: Path | str) -> str | None:
     return None
 
 
+#: FMU file (resolved path, size, mtime) -> its extracted copy, shared by every instance of this
+#: process and removed when the process ends. An FMU's shared library, once loaded, is never
+#: unloaded (pythonfmu's Python objects outlive fmi2FreeInstance), so one copy per FMU keeps one
+#: library loaded, where a copy per instance loaded a new library each time: a process that
+#: instantiated and freed an FMU hundreds of times (an IDA worker through FMI) grew by the
+#: copies' mapped code and, once the file system reused a deleted copy's inode, could be handed an
+#: older copy's library by the dynamic loader.
+_EXTRACTED: dict[tuple[str, int, int], str] = {}
+
+
+def _remove_extracted() -> None:
+    for folder in _EXTRACTED.values():
+        shutil.rmtree(folder, ignore_errors=True)
+    _EXTRACTED.clear()
+
+
+atexit.register(_remove_extracted)
+
+
 class FmuUnit:
     def __init__(self, path: Path | str, instance_name: str | None = None):
         """Load and instantiate the FMU. A missing file is a FileNotFoundError, any other unusable
@@ -107,8 +127,14 @@ class FmuUnit:
         self.model_description = read_model_description(str(self.path))
         self.name = instance_name or self.path.stem
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self._unzip_dir = tempfile.mkdtemp(prefix=f"quakerail_{self.path.stem}_")
-        extract(str(self.path), self._unzip_dir)
+        st = self.path.stat()
+        key = (str(self.path.resolve()), st.st_size, st.st_mtime_ns)
+        shared = _EXTRACTED.get(key)
+        if shared is not None and os.path.isdir(shared):
+            unzip = shared
+        else:  # a copy of its own until this instance is up; then shared (see _EXTRACTED)
+            unzip = self._unzip_dir = tempfile.mkdtemp(prefix=f"quakerail_{self.path.stem}_")
+            extract(str(self.path), unzip)
 
         def _log(_env, _instance, status, category, message):
             text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
@@ -121,7 +147,7 @@ class FmuUnit:
         self._callbacks = callbacks  # keep the ctypes callbacks alive
         cwd = os.getcwd()
         try:
-            self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzip_dir,
+            self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=unzip,
                                  modelIdentifier=self.model_description.coSimulation.modelIdentifier,
                                  instanceName=self.name)
         finally:
@@ -134,6 +160,9 @@ class FmuUnit:
         self._get = self.fmu._functions["fmi2GetReal"]
         self._step = self.fmu._functions["fmi2DoStep"]
         self._alive = True
+        if self._unzip_dir is not None:  # the new copy is good: every later instance uses it
+            _EXTRACTED[key] = self._unzip_dir
+            self._unzip_dir = None
 
     def _discard(self) -> None:
         """After a failed load: free what was made (instance, library) and the extracted copy."""

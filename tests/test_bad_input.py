@@ -290,13 +290,19 @@ def test_unusable_fmu_is_an_fmu_error_and_leaves_no_copy(kind, pattern, tmp_path
     assert list(temp_folder.iterdir()) == []
 
 
-def test_a_loaded_fmu_removes_its_copy_on_close(temp_folder):
-    from orchestrator.fmi import FmuUnit
+def test_loaded_fmus_share_one_copy_removed_at_the_end(temp_folder):
+    """Instances of one FMU in a process share one extracted copy (one library loaded), which the
+    process removes when it ends (orchestrator.fmi's exit hook, called here)."""
+    from orchestrator import fmi
 
-    unit = FmuUnit(FMUS / "vehicle.fmu")
+    unit = fmi.FmuUnit(FMUS / "vehicle.fmu")
     assert len(list(temp_folder.iterdir())) == 1
     unit.close()
     unit.close()  # twice is harmless
+    again = fmi.FmuUnit(FMUS / "vehicle.fmu")
+    assert len(list(temp_folder.iterdir())) == 1   # the same copy
+    again.close()
+    fmi._remove_extracted()
     assert list(temp_folder.iterdir()) == []
 
 

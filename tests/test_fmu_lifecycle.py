@@ -1,7 +1,8 @@
 """Life-cycle stress (issue 10): an IDA worker instantiates, steps and frees each FMU hundreds of
 times in one process. 200 cycles of each unit must neither crash (a use-after-free in the
 terminate/freeInstance order or in pythonfmu's teardown would show as SIGABRT or SIGSEGV) nor grow
-the process's memory, nor leave extracted FMU copies in the temp folder.
+the process's memory; the instances share one extracted copy of the FMU (orchestrator.fmi: one
+library loaded per FMU and process), which is gone from the temp folder when the process ends.
 
 Each unit runs in a child process so that a native crash fails this test with its signal instead
 of killing the test session."""
@@ -55,4 +56,6 @@ def test_two_hundred_instantiate_step_free_cycles(unit, built_fmus, tmp_path):
     # a leak of one FMU instance per cycle (at least its 0.7-5 MB FMU file extracted and loaded)
     # would add > 100 MB over 180 cycles; allow allocator noise
     assert rss_end - rss20 < 40.0
-    assert int(fields["left"]) == 0, f"{unit}: {fields['left']} extracted FMU copies left in the temp folder"
+    assert int(fields["left"]) == 1, f"{unit}: {fields['left']} extracted FMU copies while running (one shared)"
+    left = [p for p in tmp_path.iterdir() if p.name.startswith("quakerail_")]
+    assert left == [], f"{unit}: extracted FMU copies left in the temp folder after the process ended: {left}"
