@@ -21,6 +21,7 @@ import fcntl
 import functools
 import hashlib
 import importlib
+import importlib.metadata
 import json
 import os
 import shutil
@@ -196,11 +197,25 @@ def content_hash(fmu_path: Path | str) -> str:
     return h.hexdigest()
 
 
+def _installed_pythonfmu() -> Path:
+    """The folder of the installed pythonfmu package. Not ``pythonfmu.__file__``: a process that
+    loaded one of our FMUs through FMI before importing pythonfmu has imported the copy inside
+    that FMU's resources (the FMU's Python puts its resources folder on ``sys.path``), which has
+    no export binaries."""
+    try:
+        located = Path(importlib.metadata.distribution("pythonfmu").locate_file("pythonfmu"))
+    except importlib.metadata.PackageNotFoundError:
+        located = None
+    if located is not None and (located / "__init__.py").is_file():
+        return located.resolve()
+    return Path(pythonfmu.__file__).resolve().parent
+
+
 def _pythonfmu_files() -> tuple[dict[str, str], dict[tuple[str, str], str]]:
     """What pythonfmu's builder copies into every FMU from the installed pythonfmu: its Python
     files (member name -> SHA-256) and its export binaries ((platform folder, suffix) -> SHA-256;
     in the FMU they are named after the model identifier)."""
-    here = Path(pythonfmu.__file__).resolve().parent
+    here = _installed_pythonfmu()
     files = {f"resources/pythonfmu/{f.name}": _sha256(f.read_bytes()) for f in sorted(here.glob("*.py"))}
     binaries = {}
     root = here / "resources" / "binaries"

@@ -17,6 +17,10 @@ from pathlib import Path
 from typing import Iterable
 
 import numpy as np
+# imported before any FMU is loaded: an FMU built by pythonfmu puts its resources folder on
+# sys.path, and the first `import pythonfmu` in a process would otherwise take the FMU's own copy
+# (then every slave of the process, and the build checks, would see that copy)
+import pythonfmu  # noqa: F401
 from fmpy import extract, platform, read_model_description, sharedLibraryExtension
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,

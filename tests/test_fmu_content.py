@@ -199,3 +199,28 @@ def test_a_study_with_a_stale_fmu_says_so_on_the_console_and_in_its_report(built
     summaries = list((tmp_path / "study" / "out" / "runs").rglob("summary.json"))
     assert summaries and all(json.loads(s.read_text())["fmus"]["vehicle"]["transport"].startswith("fmi (its content")
                              for s in summaries)
+
+
+def test_the_check_reads_the_installed_pythonfmu_after_an_fmu_was_loaded_first(built_fmus):
+    """A process that loads one of our FMUs through plain fmpy before anything imports pythonfmu
+    imports the copy inside the FMU's resources (the FMU's Python puts that folder on sys.path);
+    the content check must still compare against the installed pythonfmu (the copy has no export
+    binaries: it used to call every FMU's binaries "added", and a study worker that had run a
+    unit through FMI first ran every later unit through FMI). Seen in CI; run in a fresh process."""
+    code = f"""
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+path = {str(built_fmus['contact'])!r}
+md = read_model_description(path)
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="first")
+fmu.instantiate()
+assert "resources" in sys.modules["pythonfmu"].__file__, sys.modules["pythonfmu"].__file__  # the FMU's copy
+from orchestrator.build import content_problem
+print(content_problem(path))
+fmu.freeInstance()
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "None", out.stdout
