@@ -69,6 +69,37 @@ class UnitBuild:
         module = importlib.import_module(self.slave_module)
         return Path(module.__file__)
 
+    @property
+    def entry(self) -> str:
+        """The module pythonfmu loads first (``resources/slavemodule.txt``): :func:`entry_source`."""
+        return f"{self.script.stem}_entry"
+
+
+def entry_source(unit: UnitBuild) -> bytes:
+    """The FMU's entry module: it imports the slave class from the slave script beside it.
+
+    pythonfmu 0.7's wrapper, at every fmi2Instantiate, executes the entry module's source once
+    more to find the slave class (PySlaveInstance.cpp, findClass) and releases one reference to
+    the module's namespace that it never took. Executing the whole slave script there built a new
+    slave class per instance, kept alive by that search (a few hundred kB per instance: 200
+    instances grew a process by 30-60 MB), and only those leaked classes' references kept the
+    namespace alive. This module defines nothing, so its re-execution only rebinds the class
+    already imported; it gives back the reference each execution takes (measured: the
+    namespace's reference count stays constant over 200 instances, where without it the second
+    instance fails)."""
+    stem = unit.script.stem
+    module = importlib.import_module(unit.slave_module)
+    classes = [name for name, obj in vars(module).items()
+               if isinstance(obj, type) and issubclass(obj, pythonfmu.Fmi2Slave) and obj is not pythonfmu.Fmi2Slave
+               and obj.__module__ == module.__name__]
+    if len(classes) != 1:
+        raise BuildError(f"{unit.slave_module}: expected one Fmi2Slave class, found {classes}")
+    return (f'"""Entry module of the {unit.name} FMU for pythonfmu: the slave class is {classes[0]} of '
+            f'{stem}.py (orchestrator.build.entry_source says why this module is so small)."""\n'
+            "import ctypes\n\n"
+            "ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))  # pythonfmu releases one per execution\n"
+            f"from {stem} import {classes[0]}  # noqa: E402,F401\n").encode()
+
 
 def _common_sources() -> tuple[Path, ...]:
     return (SUBSYSTEMS / "common", SUBSYSTEMS / "interface.py", Path(__file__), PACKAGE_ROOT / "orchestrator" / "units.py")
@@ -238,7 +269,8 @@ def _installed_build(unit: UnitBuild) -> tuple[str, dict[str, str], dict[tuple[s
     script = unit.script
     files, binaries = _pythonfmu_files()
     verbatim = {f"resources/{script.name}": _sha256(script.read_bytes()),
-                "resources/slavemodule.txt": _sha256(script.stem.encode()), **files}
+                f"resources/{unit.entry}.py": _sha256(entry_source(unit)),
+                "resources/slavemodule.txt": _sha256(unit.entry.encode()), **files}
     for src, arcname in unit.resource_files:
         verbatim[f"resources/{arcname}"] = _sha256(Path(src).read_bytes())
     return source_hash(unit), verbatim, binaries
@@ -378,7 +410,14 @@ def build_unit(unit: UnitBuild, dest_dir: Path, force: bool = False) -> tuple[Pa
             staged_files.append(resources / arcname)
         if unit.generate is not None:
             staged_files += unit.generate(resources)
-        raw = Path(FmuBuilder.build_FMU(unit.script, dest=tmp_path / "raw.fmu", project_files=staged_files))
+        entry = tmp_path / f"{unit.entry}.py"
+        entry.write_bytes(entry_source(unit))
+        slave = shutil.copy2(unit.script, tmp_path / unit.script.name)  # beside the entry, as in the FMU
+        try:
+            raw = Path(FmuBuilder.build_FMU(entry, dest=tmp_path / "raw.fmu", project_files=[slave, *staged_files]))
+        finally:  # pythonfmu imported both from this folder; the next build imports its own
+            for name in (unit.entry, unit.script.stem):
+                sys.modules.pop(name, None)
         table = _slave_table(unit, resources)
         guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"quakerail/{unit.name}/{digest}"))
         partial = tmp_path / "out.fmu"

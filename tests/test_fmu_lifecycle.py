@@ -54,8 +54,10 @@ def test_two_hundred_instantiate_step_free_cycles(unit, built_fmus, tmp_path):
     rss20, rss_end = float(fields["rss20"]), float(fields[f"rss{CYCLES}"])
     print(f"\n{unit}: resident memory {rss20:.1f} MB after 20 cycles, {rss_end:.1f} MB after {CYCLES}")
     # a leak of one FMU instance per cycle (at least its 0.7-5 MB FMU file extracted and loaded)
-    # would add > 100 MB over 180 cycles; allow allocator noise
-    assert rss_end - rss20 < 40.0
+    # would add > 100 MB over 180 cycles, a slave class per instance (pythonfmu re-executing a
+    # whole slave script: orchestrator.build.entry_source) 30-60 MB; allow allocator noise
+    # (measured with the entry module: -6 to +8 MB)
+    assert rss_end - rss20 < 20.0
     assert int(fields["left"]) == 1, f"{unit}: {fields['left']} extracted FMU copies while running (one shared)"
     left = [p for p in tmp_path.iterdir() if p.name.startswith("quakerail_")]
     assert left == [], f"{unit}: extracted FMU copies left in the temp folder after the process ended: {left}"

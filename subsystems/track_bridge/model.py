@@ -3,6 +3,7 @@ unpacked into the plain arrays the step kernel takes. Also its static equilibriu
 kernel itself (so the static state is exactly the rest state of the dynamics)."""
 from __future__ import annotations
 
+import hashlib
 import os
 import zipfile
 from dataclasses import dataclass
@@ -63,9 +64,16 @@ class TrackBridgeModel:
             return None
         span = int(p.monitor_span if span is None else span)
         rows = self.monitor_rows(span)
-        return fem.SpanFrequencies(span, fem.frf_peak(self.omega2, self.damping, rows[1], rows[1]),
-                                   fem.frf_peak(self.omega2, self.damping, rows[0], self.gamma_y),
-                                   self.first_frequency("girder vertical"), self.first_frequency("girder lateral"))
+        # a frequency sweep of about a second; every instance of a design asks for the same one
+        key = hashlib.sha256(b"".join(np.ascontiguousarray(a, dtype=np.float64).tobytes()
+                                      for a in (self.omega2, self.damping, rows, self.gamma_y))).hexdigest()
+        found = _SPAN_FREQUENCIES.get((key, span))
+        if found is None:
+            found = _SPAN_FREQUENCIES[(key, span)] = fem.SpanFrequencies(
+                span, fem.frf_peak(self.omega2, self.damping, rows[1], rows[1]),
+                fem.frf_peak(self.omega2, self.damping, rows[0], self.gamma_y),
+                self.first_frequency("girder vertical"), self.first_frequency("girder lateral"))
+        return found
 
     def kernel_args(self) -> tuple:
         return (self.omega2, self.damping, self.gamma_y, self.gamma_z, self.table, self.element_length,
@@ -89,6 +97,8 @@ class TrackBridgeModel:
 #: modal analyses already done in this process, keyed by (bridge parameters, cut-off): the
 #: build and every FMU instance of the same design share one (the parameters are frozen, hashable)
 _MODAL_CACHE: dict[tuple, tuple] = {}
+#: (hash of the modes, damping and monitor rows, span) -> what TrackBridgeModel.span_frequencies found
+_SPAN_FREQUENCIES: dict[tuple[str, int], fem.SpanFrequencies] = {}
 _MODAL_CACHE_SIZE = 6
 
 
