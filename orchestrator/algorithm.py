@@ -1,6 +1,6 @@
 """The fixed-step co-simulation algorithm: Zhai's explicit coupling sequence, and nothing else.
 
-One communication step h from t_n to t_n+1 (INTERFACE.md, seed eqs 21-23):
+One communication step h from t_n to t_n+1 (docs/interface.md, "The step sequence"; the paper's eqs 21-23):
 1. set the forces F(t_n) and the ground accelerations a_g(t_n) on vehicle and track_bridge;
 2. doStep both: each evaluates its accelerations at t_n and predicts its state at t_n+1;
 3. copy the predicted wheelset and rail kinematics into contact; doStep contact: F(t_n+1).

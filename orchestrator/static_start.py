@@ -1,6 +1,7 @@
-"""The static start: the state at t = 0 from which the first step starts at rest (INTERFACE.md).
+"""The static start: the state at t = 0 from which the first step starts at rest (docs/interface.md,
+"The static start").
 
-A start at rest is a fixed point of all three units at once (issue 11):
+A start at rest is a fixed point of all three units at once:
 - the track_bridge unit is in static equilibrium under the forces the contact unit returns at the
   start, lateral (Fy: a loaded conical wheel on its canted rail pushes it sideways) and vertical
   (Fz), not under the car's vertical loads alone;
@@ -37,17 +38,17 @@ stiffness over the rail's, about 9) or, under a cross-level deeper than the whee
 settles with the wheelset on its higher rail alone. So when a level seating leaves a wheel's load
 more than ``tol`` from the car's and the vehicle publishes ``ws{j}.roll0``, every wheel is seated
 on its own from that pass on (:func:`seat_wheels`): a secant per wheel on its contact height
-zL = z + b roll (L, +y) or zR = z - b roll (R) (INTERFACE.md: a roll about +x lifts the left
-wheel; b the half contact distance, the vehicle's parameter ``b``), the wheelset then at
-z = (zL + zR)/2, roll = (zL - zR)/(2 b), and the vehicle takes both, ``ws{j}.z0`` and
+zL = z + b roll (L, +y) or zR = z - b roll (R) (docs/interface.md, "Frames, signs and units": a
+roll about +x lifts the left wheel; b the half contact distance, the vehicle's parameter ``b``),
+the wheelset then at z = (zL + zR)/2, roll = (zL - zR)/(2 b), and the vehicle takes both, ``ws{j}.z0`` and
 ``ws{j}.roll0``. The track is then preloaded with the loads the wheels are seated to, and the
 passes are accelerated (:class:`AndersonMixing`): plain, they contract only by the car's roll
 stiffness at a wheelset over the rails' (about 0.15 per pass); accelerated, 3 to 7 passes reach
 1e-9 (a uniform 4 mm cross-level, a measured cosine, the German low spectrum under the car;
 tests/test_roll_seating.py). A start that needs no roll (a symmetric track, the default scenario)
 never enters this mode: its passes and numbers are those of the level start, bit for bit, and the
-vehicle's roll0 stay 0. A vehicle without ``ws{j}.roll0`` (a unit honouring INTERFACE.md only) is
-always seated level, as before.
+vehicle's roll0 stay 0. A vehicle without ``ws{j}.roll0`` (a unit honouring the role contract
+only) is always seated level.
 
 What the seating does not balance: the wheelsets are held at y = 0 and yaw 0. A rolled wheelset's
 normal forces lean with it and sum laterally to about -2 P roll (its weight down the cant), which
@@ -125,7 +126,8 @@ def static_loads(system) -> np.ndarray:
 
 def rolls_wheelsets(system) -> bool:
     """Whether the vehicle unit can hold its wheelsets rolled at the start: it has the parameters
-    ``ws{j}.roll0`` (a quakerail vehicle; INTERFACE.md does not ask for them)."""
+    ``ws{j}.roll0`` (a quakerail vehicle; the role contract, docs/interface.md, does not ask
+    for them)."""
     veh = system.units["vehicle"]
     return all(n in veh.variables and veh.variables[n].causality == "parameter" for n in ROLL_PARAMETERS)
 
@@ -256,8 +258,8 @@ class AndersonMixing:
 
 def wheelset_pose(heights: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
     """Height and roll of each wheelset from its wheels' heights (4, 2: L, R), b the half contact
-    distance: z = (zL + zR)/2, roll = (zL - zR)/(2 b) (INTERFACE.md: L at +y, roll about +x
-    lifts it)."""
+    distance: z = (zL + zR)/2, roll = (zL - zR)/(2 b) (docs/interface.md, "Frames, signs and
+    units": L at +y, roll about +x lifts it)."""
     return 0.5 * (heights[:, 0] + heights[:, 1]), (heights[:, 0] - heights[:, 1]) / (2.0 * b)
 
 

@@ -1,5 +1,5 @@
 """The system, the algorithm and the observers on mock units (no FMUs): each test runs in
-milliseconds. References: INTERFACE.md (connections, coupling sequence), GB/T 5599-2019 and
+milliseconds. References: docs/interface.md (Connections, The step sequence), GB/T 5599-2019 and
 the paper (criteria limits, as ../shared/reference/contact-data.md quotes them), and values
 computed by hand in each test."""
 from __future__ import annotations
@@ -73,7 +73,7 @@ def contact_step(unit, t, h):
 
 
 def test_coupling_order_and_data_flow():
-    """INTERFACE.md's sequence: vehicle and track_bridge step from t_n with F(t_n), then contact
+    """docs/interface.md's step sequence: vehicle and track_bridge step from t_n with F(t_n), then contact
     steps on their predicted kinematics (it sees ws1.y = t_n+1) and returns F(t_n+1)."""
     log = []
     system = make_system(log, {"vehicle": vehicle_step, "contact": contact_step})

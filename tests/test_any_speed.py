@@ -3,7 +3,7 @@ the default scenario's record, through the FMUs, standing, crawling, at the pape
 97 m/s, all at h = 1e-4 s with the default (transient creep) contact.
 
 Reference for "no ringing": Zhai's explicit predictor, where unstable on the rail's lateral mode,
-rings at the Nyquist frequency 1/(2h) (INTERFACE.md; measured at h = 3e-4 s: 99.9 % of the rail's
+rings at the Nyquist frequency 1/(2h) (docs/interface.md, "The step sequence"; measured at h = 3e-4 s: 99.9 % of the rail's
 lateral velocity spectrum lies above 0.4/h); a stable run carries almost none there."""
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The contact unit over its eight wheels (interface order) and derailment geometry.
 
-References: INTERFACE.md (frames: y positive left, z up, forces by the rail on the wheel; the
+References: docs/interface.md ("Frames, signs and units": y positive left, z up, forces by the rail on the wheel; the
 left flange is on the inner side, so a wheelset moved left is pushed back, Fy < 0 on the left
 wheel); the seed's lateral derailment limit (94 mm): a wheel 100 mm off its rail has left it.
 Mirror symmetry (L <-> R, y -> -y) holds by construction (kernels.py computes every wheel as a

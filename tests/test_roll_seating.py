@@ -109,7 +109,7 @@ def initialised(path: Path) -> System:
 
 
 def foreign_vehicle(built: dict, dest: Path) -> Path:
-    """The vehicle FMU as a unit honouring INTERFACE.md only would be: no ws{j}.roll0 (and not
+    """The vehicle FMU as a unit honouring only the role contract (docs/interface.md) would be: no ws{j}.roll0 (and not
     built by quakerail). The roll0 variables are the last ones: no index in ModelStructure moves."""
     with zipfile.ZipFile(built["vehicle"]) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
@@ -308,7 +308,7 @@ def test_car_on_a_cross_level_starts_at_rest(tmp_path, built_fmus):
 
 # -- a vehicle without roll0, the master's message --------------------------------------------------
 def test_vehicle_without_roll0_keeps_the_level_start(tmp_path, built_fmus):
-    """A vehicle that honours INTERFACE.md only: on a symmetric track the same start as ours, bit
+    """A vehicle that honours only the role contract (docs/interface.md): on a symmetric track the same start as ours, bit
     for bit; under a cross-level (German low from x = 0) the level start's divergence (the split
     of the load between a wheelset's two wheels swings from one rail to the other) and the
     master's advice. (A cross-level deeper than the wheels' penetration, the 4 mm cosine under

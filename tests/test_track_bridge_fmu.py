@@ -33,7 +33,7 @@ def interface_signature(path):
 
 
 def test_every_design_has_the_same_interface(fmus):
-    """Reference: INTERFACE.md, role track_bridge: exactly the same inputs and outputs, same order."""
+    """Reference: docs/interface.md, role track_bridge: exactly the same inputs and outputs, same order."""
     signatures = {n: interface_signature(p) for n, p in fmus.items()}
     first = signatures["track_bridge"]
     for name, sig in signatures.items():

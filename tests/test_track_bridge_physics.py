@@ -283,7 +283,7 @@ def test_ground_design_rail_deflection():
 
 
 def test_rail_off_the_bridge_rests_on_rigid_ground(paper):
-    """INTERFACE.md: off the bridge the deck terms are those of the ground: zero deck outputs and
+    """docs/interface.md, "The FMU files": off the bridge the deck terms are those of the ground: zero deck outputs and
     the ground-design rail deflection P / K_rv, on the paper's bridge FMU model too."""
     inputs = wheel_inputs(-5.0, 5.0e4)
     x = static_equilibrium(paper, inputs)
@@ -294,7 +294,7 @@ def test_rail_off_the_bridge_rests_on_rigid_ground(paper):
 
 
 def test_lateral_signs(paper):
-    """INTERFACE.md signs: F is by the rail on the wheel, so a wheel pushed left (Fy > 0) pushes its
+    """docs/interface.md, "Frames, signs and units": F is by the rail on the wheel, so a wheel pushed left (Fy > 0) pushes its
     rail right: rail_y = -Fy / K_rh on rigid ground (K_rh = 2 k_h / beta_h = 5.381e7 N/m, [rail.derived]).
     A constant lateral ground acceleration to the left leaves the deck (relative) to the right."""
     inputs = wheel_inputs(-5.0, 0.0)

@@ -1,7 +1,7 @@
 """3-D beam finite-element model of a line of simply supported girders on piers (Jin et al. 2016,
 section 2.3): element matrices, assembly, bearing constraints, modal reduction. Pure numpy/scipy.
 
-Frames (INTERFACE.md): x along the track, y to the left, z up. Node DOFs: ux, uy, uz, rx, ry, rz.
+Frames (docs/interface.md, "Frames, signs and units"): x along the track, y to the left, z up. Node DOFs: ux, uy, uz, rx, ry, rz.
 
 Mesh. Span k (0-based) has its own girder nodes at the section centroid, x = kL ... (k+1)L, so no
 node is shared between spans (a span carries no moment into the next). Pier p stands under the
