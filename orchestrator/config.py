@@ -165,7 +165,7 @@ def check_table(table: dict, schema: dict[str, Key], where: str) -> dict[str, An
     for name, key in schema.items():
         if name not in table:
             if key.required:
-                raise ConfigError(f"{where}.{name}: required key is missing ({key.doc or 'see README'})")
+                raise ConfigError(f"{where}.{name}: required key is missing ({key.doc or 'see docs/manual.md'})")
             out[name] = copy.deepcopy(key.default)  # a table or list default is the caller's own
             continue
         value = table[name]

@@ -250,7 +250,7 @@ def load_study(path: Path | str) -> Study:
         "output": _k((str,), "studies/default"),
         "stop_time": _k((float, int), None, positive=True, doc="cut every run at this time (s)"),
         "step": _k((float, int), None, positive=True, doc="override the scenario's step (s)"),
-        "did": _k((str,), "beneath_car", choices=tuple(DID_READINGS), doc="reading of DID (README)"),
+        "did": _k((str,), "beneath_car", choices=tuple(DID_READINGS), doc="reading of DID (docs/models.md)"),
         "running_speeds": _k((list,), None, doc="speed study: running speeds in m/s, 0..100"),
         "start": _k((str,), None, choices=STARTS, doc="speed study: x0 per record and speed ('centred') or the "
                     "scenario's ('scenario')"),
@@ -1767,7 +1767,7 @@ def findings_lines(stats_: dict) -> list[str]:
 
 
 def write_study_results(result: StudyResult, title: str | None = None, sections: tuple[str, ...] = ()) -> None:
-    """The study's outputs (README): Table 6, statistics, runs and plots; a speed study's in
+    """The study's outputs (docs/manual.md): Table 6, statistics, runs and plots; a speed study's in
     :func:`write_speed_results`, a study with variants's in :func:`orchestrator.variants.write_results`
     (which writes the base's through this function). ``title``: a first line of table6.md (a
     speed's or a variant's folder); ``sections``: markdown sections added to report.md."""

@@ -5,7 +5,7 @@ machine. Each record is the Clough-Penzien generator of :mod:`orchestrator.groun
 documented site class, duration, seed and V/H ratio, spanning soft to firm sites, 20-40 s and
 V/H 0.4-1.0 (the range of vertical-to-horizontal PGA ratios of near- and far-field records,
 cf. Bozorgnia & Campbell 2004). These are our choices; to use the paper's records, point a study
-at the AT2 files instead (README).
+at the AT2 files instead (docs/manual.md).
 """
 from __future__ import annotations
 

@@ -39,7 +39,7 @@ def summarise(master, history: HistoryRecorder, recorder: CriteriaRecorder, info
         "pda_vertical_g": float(recorder.pda[1] / G),
         "pda_lateral_before_derailment_g": float(recorder.pda_before[0] / G),
         "pda_vertical_before_derailment_g": float(recorder.pda_before[1] / G),
-        # other readings of DID (README), each up to the derailment: beneath the car relative to the
+        # other readings of DID (docs/models.md), each up to the derailment: beneath the car relative to the
         # ground; at the monitor midspan, absolute and relative
         "pda_lateral_relative_before_derailment_g": float(recorder.deck_peaks_before[0, 0] / G),
         "pda_vertical_relative_before_derailment_g": float(recorder.deck_peaks_before[1, 0] / G),

@@ -224,7 +224,7 @@ def test_off_by_default_on_plain_track(tmp_path, built_fmus):
 def test_off_by_default_on_the_default_scenario(tmp_path, built_fmus):
     """The default scenario (paper's bridge, embedded synthetic record), 0.5 s every step: no key
     and source = "none" give bit-identical histories (the FMUs of before issue 14 gave the same
-    history bit for bit; checked by hand, README 'Track irregularities')."""
+    history bit for bit; checked by hand, docs/manual.md 'Track irregularities')."""
     import dataclasses
 
     text = (REPO / "cosim.toml").read_text().replace('"fmus/', f'"{REPO}/fmus/')

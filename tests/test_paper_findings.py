@@ -13,7 +13,7 @@ when the folder is absent), case L, with the scenario of the Table 6 validation.
 product does not agree it is said, not asserted: on the embedded suite DID scatters more than DIG
 (18 records: coefficient of variation 0.72 against 0.49), because its soft-site records, whose
 energy lies below the bridge's 3.5 Hz lateral mode, derail with the deck hardly amplified, and its
-firm-site records with a deck shaken three to four times the ground (README, "The paper's
+firm-site records with a deck shaken three to four times the ground (docs/validation.md, "The paper's
 findings").
 """
 from __future__ import annotations

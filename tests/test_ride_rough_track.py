@@ -5,7 +5,7 @@ EN 14363 filtering, sliding means and percentiles as the GENSYS course page summ
 References: closed forms for the processing (a constant signal, a sine the filters keep or
 remove, the 2 m sliding mean); the acceptance limits for the runs ((Y/Q)_2m <= 0.8, UIC 518 / EN
 14363; (SumY)_2m <= 10 + P0/3 kN, Prud'homme); convergence in the step between h and h/2.
-No publication's figures for this car and track could be checked here (README, Track
+No publication's figures for this car and track could be checked here (docs/validation.md, Track
 irregularities): the runs are held to the limits a car fit for the speed must meet."""
 from __future__ import annotations
 
@@ -89,7 +89,7 @@ def test_97_m_s_on_german_low_is_converged_in_the_step():
 
 @pytest.mark.slow
 def test_yaw_dampers_make_the_car_pass_the_lateral_acceptance_limits_at_97_m_s():
-    """The paper's car hunts at 97 m/s (README): on the German low track its (Y/Q)_2m and
+    """The paper's car hunts at 97 m/s (docs/validation.md): on the German low track its (Y/Q)_2m and
     (SumY)_2m exceed the limits (measured 1.28 and 102 kN, seed 1). With MPE2019's yaw dampers
     both hold on three seeds (measured 0.19-0.61 and 17-44 kN against 0.8 and 46 kN)."""
     without = run_figures(rough_track_config(97.0, seed=1, yaw_damper_c=0.0))

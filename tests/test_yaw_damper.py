@@ -6,7 +6,7 @@ References: the Maxwell element's closed-form steady state (complex stiffness k 
 under a harmonic elongation; force = blow-off + c2 (u - blow-off/c1) at a constant rate beyond the
 blow-off); the rigid-body kinematics of the rows (a yaw of the whole car stretches no damper, a
 truck yawing against the car body at psi' stretches each by -+ b psi'); and the car's hunting
-growth rate at 97 m/s (above the critical speed of the car without them, about 88 m/s: README)."""
+growth rate at 97 m/s (above the critical speed of the car without them, about 88 m/s: docs/validation.md)."""
 from __future__ import annotations
 
 import dataclasses

@@ -55,7 +55,7 @@ def defaults(bridge_length: float) -> dict[str, float]:
 
 DOCS = {
     "irregularity": ("1", f"track irregularity: {code_text()} (file: irregularity_file); synthetic profiles from the "
-                     "published spectra named in README 'Track irregularities'; 0 = perfect track (default)"),
+                     "published spectra named in docs/models.md, 'Track irregularities'; 0 = perfect track (default)"),
     "irregularity_seed": ("1", "random seed of the synthetic irregularity (whole number 0..2^53: exact in a Real)"),
     "irregularity_wavelength_min": ("m", "shortest wavelength of the synthetic irregularity"),
     "irregularity_wavelength_max": ("m", "longest wavelength of the synthetic irregularity"),
