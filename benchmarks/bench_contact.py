@@ -1,4 +1,4 @@
-"""Benchmark of the wheel-rail contact unit (issue 4 targets on this machine):
+"""Benchmark of the wheel-rail contact unit (targets on this machine):
 
 * one step through fmpy (set the 64 kinematic inputs + speed, doStep, get the 56 outputs),
   eight wheels: <= 30 us;

@@ -118,7 +118,7 @@ def _with(config, speed: float, model: float):
 
 
 def tangential_models(config, repeats: int = 3) -> None:
-    """Cost per coupled step of the two tangential contact models (issue 12), interleaved and
+    """Cost per coupled step of the two tangential contact models, interleaved and
     the best of ``repeats`` taken, at 0 m/s (the kinematic model cannot run there at this step)
     and 30 m/s."""
     cases = [(0.0, 1.0), (30.0, 1.0), (30.0, 0.0)]

@@ -1,7 +1,7 @@
-"""IDA throughput before and after issue 13's levers, on the same 8 runs, measured in this one run.
+"""IDA throughput of the study's two levers, on the same 8 runs, measured in this one run.
 
-"Before": every run through FMI and to the end of its record (the study's runs until issue 13).
-"After": this package's units in one compiled loop with the criteria (orchestrator/compiled.py;
+"fmi-to-end": every run through FMI and to the end of its record.
+"compiled": this package's units in one compiled loop with the criteria (orchestrator/compiled.py;
 bitwise the same numbers) and every run stopped at the first exceedance of the study's criterion
 (the verdict and DID are then known); between them, the same with the units in-process. Printed: a
 breakdown of one run (start-up with the static seating, stepping, writing), then wall time,
@@ -30,7 +30,8 @@ REPO = Path(__file__).resolve().parent.parent
 N_RUNS = 8
 PGA_G = 0.45      # g: about half of the runs of the embedded records derail at this intensity
 WORKERS = 2
-SETTINGS = {"before": ("fmi", "end"), "in-process": ("in-process", "derailment"), "after": ("compiled", "derailment")}
+SETTINGS = {"fmi-to-end": ("fmi", "end"), "in-process": ("in-process", "derailment"),
+            "compiled": ("compiled", "derailment")}
 
 
 def breakdown(scenario: Path, transport: str, root: Path) -> dict[str, float]:
@@ -87,10 +88,10 @@ def main() -> None:
     print(f"IDA batch: {N_RUNS} runs (embedded records S00-S{N_RUNS - 1:02d}, L+V, {PGA_G} g), {WORKERS} workers:")
     for name, (wall, outcomes) in results.items():
         transport, stop_at = SETTINGS[name]
-        print(f"  {name:6s} (transport {transport}, stop at {stop_at}): {wall:7.1f} s, {N_RUNS / wall * 3600:6.0f} runs/hour, "
+        print(f"  {name:10s} (transport {transport}, stop at {stop_at}): {wall:7.1f} s, {N_RUNS / wall * 3600:6.0f} runs/hour, "
               f"{wall * WORKERS / N_RUNS:5.1f} worker-s per run; outcomes {', '.join(outcomes)}")
-    (b, ob), (i, oi), (a, oa) = results["before"], results["in-process"], results["after"]
-    print(f"  after / before: {b / a:.2f}x the runs per hour, after / in-process: {i / a:.2f}x; "
+    (b, ob), (i, oi), (a, oa) = results["fmi-to-end"], results["in-process"], results["compiled"]
+    print(f"  compiled / fmi-to-end: {b / a:.2f}x the runs per hour, compiled / in-process: {i / a:.2f}x; "
           f"same outcomes: {ob == oa == oi}")
 
 

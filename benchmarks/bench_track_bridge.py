@@ -1,4 +1,4 @@
-"""Benchmark of the track-bridge unit (issue 3, Performance): microseconds per step of the paper's
+"""Benchmark of the track-bridge unit: microseconds per step of the paper's
 bridge through fmpy (set 16 wheel-rail forces and 4 wheelset positions, doStep, get every output),
 of the step kernel alone, the DOF and mode counts, the peak resident memory, and the start-up of
 a fresh process: instantiating the FMU (which reads the modal analysis shipped in it) against

@@ -410,7 +410,7 @@ def build_all(dest_dir: Path, force: bool = False, names: list[str] | None = Non
     # pythonfmu imports the slave script by its file stem; keep sys.path clean between builds.
     saved_path = list(sys.path)
     dest_dir.mkdir(parents=True, exist_ok=True)
-    # one build at a time per folder (two test sessions, or make fmus beside a campaign): the
+    # one build at a time per folder (two test runs, or make fmus beside a campaign): the
     # staged .part names are per unit, so concurrent builds of one unit would collide
     with open(dest_dir / ".build.lock", "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)

@@ -744,7 +744,7 @@ def simulate(task: RunTask) -> dict:
         config = dataclasses.replace(config, criteria=dataclasses.replace(config.criteria,
                                                                           verdict=study_criteria(task.criterion)))
         # a run's verdict and DID are known at the first exceedance: the rest of the record
-        # changes nothing the study uses (issue 13); our own units in-process unless told FMI
+        # changes nothing the study uses; our own units in-process unless told FMI
         config = dataclasses.replace(config, stop_at=task.stop_at, transport=task.transport)
         if task.step is not None:
             config = dataclasses.replace(config, step=task.step)

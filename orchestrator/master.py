@@ -315,8 +315,8 @@ class Master:
         missing = [n for n in names if n not in tb.variables or tb.variables[n].causality != "parameter"]
         if missing:
             raise ConfigError(f"{self.config.path} [track.irregularity]: the track_bridge FMU {tb.path} has no "
-                              f"irregularity parameter(s) {', '.join(missing)}; a quakerail track_bridge FMU built "
-                              "since issue 14 has them (subsystems/track_bridge/irregularity_parameters.py)")
+                              f"irregularity parameter(s) {', '.join(missing)}; a quakerail track_bridge FMU "
+                              "has them (subsystems/track_bridge/irregularity_parameters.py)")
         params: dict[str, float | str] = {"irregularity": float(irr.SOURCES.index(cfg.source))}
         if cfg.source == irr.FILE:
             params[irr.FILE_PARAMETER] = str(cfg.file)

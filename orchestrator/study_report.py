@@ -1,4 +1,4 @@
-"""A study's engineering outputs beyond Table 6 (issue 13): fragility functions, IDA fractile
+"""A study's engineering outputs beyond Table 6: fragility functions, IDA fractile
 curves and ``report.md``.
 
 :func:`write` is called at the end of :func:`orchestrator.ida.write_study_results` (so also for

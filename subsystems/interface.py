@@ -168,8 +168,8 @@ WS_Y, WS_Z, WS_ROLL, WS_YAW, WS_VY, WS_VZ, WS_VROLL, WS_VYAW = (
 RAIL_Y, RAIL_Z, RAIL_VY, RAIL_VZ = (_RAIL_QUANTITIES.index(q) for q in ("rail_y", "rail_z", "rail_vy", "rail_vz"))
 
 #: the track_bridge unit's input vector: ground.ay, ground.az; the wheelsets' positions ws1.x ..
-#: ws4.x; the wheels' forces Fy, Fz (WHEELS order); the car's forward speed (last, so that the
-#: positions of the earlier inputs are those of the interface before issue 14)
+#: ws4.x; the wheels' forces Fy, Fz (WHEELS order); the car's forward speed (last: the positions
+#: of the other inputs are those of a unit without the speed input)
 TRACK_IN_POSITIONS = input_index("track_bridge", "ws1.x")
 TRACK_IN_FORCES = input_index("track_bridge", "ws1.L.Fy")
 TRACK_IN_SPEED = input_index("track_bridge", "speed")

@@ -1,4 +1,4 @@
-"""Shared fixtures: the unit FMUs, built (or found up to date) once per test session."""
+"""Shared fixtures: the unit FMUs, built (or found up to date) once per pytest run."""
 from __future__ import annotations
 
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""Any running speed at the default step (issue 12): the paper's car on the paper's bridge under
+"""Any running speed at the default step: the paper's car on the paper's bridge under
 the default scenario's record, through the FMUs, standing, crawling, at the paper's speed and at
 97 m/s, all at h = 1e-4 s with the default (transient creep) contact.
 

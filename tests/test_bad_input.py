@@ -1,4 +1,4 @@
-"""Bad input to ``orchestrator run`` is refused by name (issue 10): exit 2, one line naming the
+"""Bad input to ``orchestrator run`` is refused by name: exit 2, one line naming the
 file, key or path, no traceback, before any FMU is loaded, and nothing that existed before is
 written or deleted (no run folder, no lock, no extracted FMU copy in the temp folder).
 

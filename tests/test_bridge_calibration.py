@@ -1,7 +1,7 @@
-"""Bridge calibration (issue 9, deliverable 1) measured on the BUILT FMUs through fmpy.
+"""Bridge calibration measured on the BUILT FMUs through fmpy.
 
 References: Jin et al. 2016, section 2.3 and Figs. 7-8: fundamental lateral 3.465 Hz, fundamental
-vertical 5.205 Hz. Tolerances (issue 9): vertical +-1 % (the girder mass is calibrated on it),
+vertical 5.205 Hz. Tolerances: vertical +-1 % (the girder mass is calibrated on it),
 lateral +-3 % (not calibrated: it follows from the mass, the bearing offset and the piers).
 The free vibrations are those of orchestrator/validation/bridge.py (100 kN for 1 ms at the
 midspan of span 16; a 1 m/s2, 1 ms uniform lateral ground pulse), 12 s at the paper's 0.1 ms step.
@@ -73,12 +73,12 @@ def test_description_states_the_frequencies_the_fmu_has(vertical, fmus):
 
 
 def test_old_calibration_is_reachable_and_why_it_was_replaced(fmus):
-    """designs/jin2016_lowest_mode.toml (the calibration before issue 9) tuned the LOWEST
+    """designs/jin2016_lowest_mode.toml (the alternative calibration) tunes the LOWEST
     girder-vertical mode to 5.205 Hz (its own target, +-1 %); its span bending, measured on its FMU,
-    is more than 2 % above the paper's (issue 9 saw 5.41 Hz after a 100 kN impulse, +4 %)."""
+    is more than 2 % above the paper's (5.41 Hz measured after a 100 kN impulse, +4 %)."""
     old = bridge.free_vibration(fmus["track_bridge_lowest_mode"], "vertical")
     f = bridge.spectral_peak(old.signal, bridge.H)
-    print(f"\nold calibration: lowest girder-vertical {old.summary['design.f_first_vertical']:.4f} Hz, "
+    print(f"\nlowest-mode calibration: lowest girder-vertical {old.summary['design.f_first_vertical']:.4f} Hz, "
           f"midspan peak {f:.4f} Hz")
     assert old.summary["design.f_first_vertical"] == pytest.approx(PAPER_VERTICAL_HZ, rel=0.01)
     assert f > 1.02 * PAPER_VERTICAL_HZ

@@ -1,4 +1,4 @@
-"""The long bridge for speed studies (issue 12): designs/jin2016_long.toml, built as
+"""The long bridge for speed studies: designs/jin2016_long.toml, built as
 fmus/track_bridge_long.fmu, is the paper's bridge with 64 spans instead of 30 and nothing else
 changed, so its spans vibrate like the paper's.
 

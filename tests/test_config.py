@@ -94,7 +94,7 @@ def test_missing_fmu_and_missing_role(tmp_path):
         load_config(path)
 
 
-# -- bad input that used to end in a traceback (issue 10) ----------------------------------
+# -- bad input that must not end in a traceback ----------------------------------------------
 def write_raw(tmp_path: Path, head: str, tail: str = "") -> Path:
     """A scenario with ``head`` at the root (before any table header) and ``tail`` after the units."""
     path = write(tmp_path, tail)

@@ -1,4 +1,4 @@
-"""Fuzz of the scenario loader (issue 10): random TOML trees built from the schema's own tables
+"""Fuzz of the scenario loader: random TOML trees built from the schema's own tables
 and keys (orchestrator/config.py), with values of the right and of wrong types, out of range, and
 paths to good, bad and missing files. Loading only, no FMU run. Every tree either loads into a
 valid configuration or is refused with a ConfigError whose one-line message names the file; never

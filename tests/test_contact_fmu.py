@@ -1,4 +1,4 @@
-"""The contact FMU through fmpy (issue 4): `fmpy validate` finds no problems, `fmpy simulate`
+"""The contact FMU through fmpy: `fmpy validate` finds no problems, `fmpy simulate`
 runs, results through fmpy equal direct kernel calls, the modelDescription declares the outputs
 as depending on the inputs (direct feedthrough), bad profile choices are rejected by name."""
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Contact geometry of the default pairing (LMA wheel on the CHN60 approximation, rail cant
 1/40, gauge 1435 mm at 16 mm, b = 0.7465 m) and of the tables the kernel reads.
 
-References: the reference position touches with zero gap (INTERFACE); on the 1:40 straight
+References: the reference position touches with zero gap (docs/interface.md); on the 1:40 straight
 part of LMA's tread running on a 1/40-canted rail the rolling-radius difference is exactly
 2 y / 40 (cone); the nominal flangeway of a 1353 mm flange-back wheelset with ~32 mm flanges in
 1435 mm gauge is ~9 mm per side, so flange contact must begin near 9 mm, on the 70 deg flank;

@@ -102,7 +102,8 @@ def test_zhai_option(model):
 
 
 def test_reference_position_touches_without_force(model):
-    """INTERFACE: y = z = roll = 0 on undeformed rails touches with zero penetration."""
+    """docs/interface.md, "Frames, signs and units": y = z = roll = 0 on undeformed rails touches with
+    zero penetration."""
     out, _ = Evaluator(model).wheel(speed=20.0)
     assert out[K.O_N] == 0.0 and out[K.O_UPLIFT] == pytest.approx(0.0, abs=1e-12)
     loaded, _ = Evaluator(model).wheel(speed=20.0, z=-1e-7)

@@ -9,7 +9,7 @@ import pytest
 
 from subsystems.contact import profiles as P
 
-TOL = 0.01  # mm, issue 4
+TOL = 0.01  # mm
 
 
 def distance_to_curve(profile: P.Profile, y: float, z: float) -> float:

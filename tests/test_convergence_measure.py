@@ -1,4 +1,4 @@
-"""The convergence measure above the car's critical speed (issue 12, 97 m/s;
+"""The convergence measure above the car's critical speed (97 m/s;
 orchestrator/validation/convergence.py, run_high_speed): ensemble statistics and their acceptance,
 on made-up numbers (no FMU). The runs themselves are `python -m orchestrator.validation.convergence
 --high-speed`."""

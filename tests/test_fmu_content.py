@@ -205,8 +205,8 @@ def test_the_check_reads_the_installed_pythonfmu_after_an_fmu_was_loaded_first(b
     """A process that loads one of our FMUs through plain fmpy before anything imports pythonfmu
     imports the copy inside the FMU's resources (the FMU's Python puts that folder on sys.path);
     the content check must still compare against the installed pythonfmu (the copy has no export
-    binaries: it used to call every FMU's binaries "added", and a study worker that had run a
-    unit through FMI first ran every later unit through FMI). Seen in CI; run in a fresh process."""
+    binaries: compared with it, every FMU's binaries would read "added", and a study worker that had
+    run a unit through FMI first would run every later unit through FMI). Seen in CI; run in a fresh process."""
     code = f"""
 import sys
 from fmpy import extract, read_model_description

@@ -1,11 +1,11 @@
-"""Life-cycle stress (issue 10): an IDA worker instantiates, steps and frees each FMU hundreds of
+"""Life-cycle stress: an IDA worker instantiates, steps and frees each FMU hundreds of
 times in one process. 200 cycles of each unit must neither crash (a use-after-free in the
 terminate/freeInstance order or in pythonfmu's teardown would show as SIGABRT or SIGSEGV) nor grow
 the process's memory; the instances share one extracted copy of the FMU (orchestrator.fmi: one
 library loaded per FMU and process), which is gone from the temp folder when the process ends.
 
 Each unit runs in a child process so that a native crash fails this test with its signal instead
-of killing the test session."""
+of killing the pytest run."""
 from __future__ import annotations
 
 import os

@@ -1,4 +1,4 @@
-"""The FMUs refuse what FMI 2.0 forbids them to accept (issue 10): a communication step that is
+"""The FMUs refuse what FMI 2.0 forbids them to accept: a communication step that is
 not a finite time > 0 (also the first one), and a change of a fixed parameter after
 initialisation. Each refusal is an error status with a logged message that names it."""
 from __future__ import annotations

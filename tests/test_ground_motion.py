@@ -248,7 +248,7 @@ def test_real_records_pair_with_their_verticals():
     assert gm.pga_vertical_g / gm.pga_lateral_g == pytest.approx(0.538 / 0.5146, rel=1e-3)
 
 
-# -- AT2 units and header forms (issue 10, item 7) --------------------------------------------
+# -- AT2 units and header forms --------------------------------------------------------------
 def at2_with(path, units_line, header_line, values=(0.0, 0.1, -0.2, 0.05)):
     body = "  ".join(f"{v: .7E}" for v in values)
     path.write_text("PEER NGA STRONG MOTION DATABASE RECORD\nEvent, station, 090\n"

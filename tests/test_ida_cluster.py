@@ -1,4 +1,4 @@
-"""IDA on a cluster started with the dask command-line tools (issue 13, "Scale beyond one machine").
+"""IDA on a cluster started with the dask command-line tools.
 
 A scheduler and two workers are started as separate processes with ``dask scheduler`` and
 ``dask worker`` on loopback, the way they would be started on several machines; a tiny study is

@@ -1,4 +1,4 @@
-"""IDA safety (issue 10): study fingerprints, corrupt runs, record names as folders, the study
+"""IDA safety: study fingerprints, corrupt runs, record names as folders, the study
 lock, bad workers and scheduler addresses, exact intensity folders, software failures never
 taken for derailments.
 
@@ -373,7 +373,7 @@ def test_bad_scheduler_is_a_named_error_within_ten_seconds(tmp_path, capsys, sil
 
 # -- intensity folders ----------------------------------------------------------------------
 def test_intensity_folders_are_exact_below_a_1e4_g_tolerance(tmp_path):
-    assert intensity_label(0.3) == "0.3000" and intensity_label(round(0.1 + 0.2, 12)) == "0.3000"  # as before
+    assert intensity_label(0.3) == "0.3000" and intensity_label(round(0.1 + 0.2, 12)) == "0.3000"  # 4 decimals
     assert intensity_label(0.30004) == "0.30004" and intensity_label(1e-5) == "1e-05"
     search = HuntFill(start=0.3, step=0.3, growth=0.0, tolerance=1e-6, maximum=1.0)
     search.run(lambda im: im >= 0.3 + 1.234e-5)
@@ -388,7 +388,7 @@ def test_outcome_of_each_status():
     lateral = {"lateral": {"time_s": 1.0, "where": "ws1.L"}}
     assert outcome({"status": "completed", "exceedances": {}}, "lateral") == "safe"
     assert outcome({"status": "completed", "exceedances": lateral}, "lateral") == "derailed"
-    # leaving physics before the criterion is no verdict (issue 13): not a derailment
+    # leaving physics before the criterion is no verdict: not a derailment
     blow_up = "diverged at step 1966 (t = 0.3932 s): unit vehicle, variable car.y = -2.00"
     assert outcome({"status": "diverged", "message": blow_up, "exceedances": {}}, "lateral") == "failed"
     assert outcome({"status": "diverged", "message": blow_up, "exceedances": lateral}, "lateral") == "derailed"
@@ -563,7 +563,7 @@ def test_a_refused_study_leaves_no_folder_it_created(tmp_path):
 @needs_fmus
 def test_divergence_before_the_criterion_is_no_derailment_after_it_is(copy, computed, cli_cluster, capsys,
                                                                       monkeypatch):
-    """Issue 13: a run that stops by leaving physics (or an FMU error) before its criterion was
+    """A run that stops by leaving physics (or an FMU error) before its criterion was
     exceeded is retried once, then reported as failed, and its search has no DIG (exit 4); one
     that diverges after the criterion was exceeded stays a derailment."""
     import orchestrator.run

@@ -1,4 +1,4 @@
-"""Speed studies (issue 12): `orchestrator ida` with [study] running_speeds reports DIG per speed.
+"""Speed studies: `orchestrator ida` with [study] running_speeds reports DIG per speed.
 
 The start rule 'centred' puts wheelset 1 on the middle of the bridge's middle span at the midpoint
 of the record's strong motion; its pieces (the Arias window, the start, the on-bridge flag) are
@@ -154,7 +154,7 @@ def test_study_keys_are_read_and_defaults_keep_todays_study(tmp_path):
     assert plain.speeds is None and plain.start is None
     fp = study_fingerprint(plain)
     rec = plain.records[0].name
-    assert "vehicle" not in fp.run(rec)  # a study without speeds: fingerprints as before
+    assert "vehicle" not in fp.run(rec)  # a study without speeds: fingerprints as without the key
     assert fp.run(rec, {"running_speed": 30.0, "x0": 428.0})["vehicle"] == {"running_speed": 30.0, "x0": 428.0}
     moved = fp.run(rec, {"running_speed": 30.0, "x0": 20.5})
     assert changes(fp.run(rec, {"running_speed": 30.0, "x0": 428.0}), moved) == "running speed or start position changed"

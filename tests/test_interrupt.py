@@ -1,4 +1,4 @@
-"""Ctrl-C during a run (issue 10): no traceback, what was recorded is written with status
+"""Ctrl-C during a run: no traceback, what was recorded is written with status
 "interrupted", exit code 130, and no extracted FMU copy is left in the temp folder. SIGTERM is
 taken the same way (exit 143)."""
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Track irregularity generator and measured-file loader (subsystems/track_bridge/irregularity.py).
 
-Issue 14, checks: "The synthetic generator reproduces its target spectrum: the PSD estimated from a
+The checks: "The synthetic generator reproduces its target spectrum: the PSD estimated from a
 long sample (Welch) lies within +-20 % of the target over the band, and its RMS matches the
 integral of the spectrum within 5 %." Plus determinism, the component <-> rail algebra, and the
 measured-file format with its errors. Pure numpy/scipy, fast (a few seconds in all).
@@ -72,7 +72,7 @@ def _octave_band_errors(y: np.ndarray, dx: float, spectrum: str, component: str,
 
 @pytest.mark.parametrize("spectrum", ALL_SPECTRA)
 def test_welch_psd_within_20_percent_of_target(long_samples, spectrum):
-    """Issue 14 check 1 (PSD): Welch estimate of a 40 km sample within +-20 % of target_psd in
+    """Check 1 (PSD): Welch estimate of a 40 km sample within +-20 % of target_psd in
     every octave band of 1-120 m, each of the four components. Reference: the spectrum's own
     formula and coefficients (SPECTRA[spectrum].reference). Octave averaging: one realisation of
     a random-phase process gives a per-bin Welch estimate scattered by ~10-15 % (77 segments);
@@ -87,7 +87,7 @@ def test_welch_psd_within_20_percent_of_target(long_samples, spectrum):
 
 @pytest.mark.parametrize("spectrum", ALL_SPECTRA)
 def test_rms_matches_integral_of_spectrum(long_samples, spectrum):
-    """Issue 14 check 1 (RMS): RMS of a 40 km sample (tapered ends cut off) equals
+    """Check 1 (RMS): RMS of a 40 km sample (tapered ends cut off) equals
     sqrt(integral of S dOmega over 2 pi/120 .. 2 pi/1 rad/m) within 5 %, each component.
     Reference: the spectrum's own formula (quadrature of target_psd)."""
     comps = _untapered(long_samples[spectrum], LENGTH, BAND[1])

@@ -1,4 +1,4 @@
-"""Track irregularities inside the track_bridge unit, through the interface (issue 14, part B).
+"""Track irregularities inside the track_bridge unit, through the interface.
 
 The irregularity r(x) of each rail (subsystems/track_bridge/irregularity.py) is added by the
 track_bridge unit to its rail outputs at each wheel: rail_y += r_y(x), rail_z += r_z(x), rail_vy
@@ -13,8 +13,8 @@ References, per test (numbers measured at h = 1e-4 s on the ground design, 30 m/
 - FMU timing: a linear ramp r = s x is interpolated exactly, so the outputs must be s (x_j + V h)
   and V s to round-off;
 - off by default: no [track.irregularity], or source = "none", gives bit-identical histories
-  (the unit then skips the addition; against the FMUs built before issue 14 the default
-  scenario's 0.5 s history was bit-identical too, checked by hand against /work/main/fmus);
+  (the unit then skips the addition, and the default scenario's 0.5 s history is bit-identical
+  to that of a track_bridge FMU without irregularity parameters, checked by hand);
 - vertical cosine dip, 40 m, 4 mm: a wheel that keeps contact follows the rail; the wheelset's
   vertical displacement differs from the dip by the rail's and the contact's extra deflection
   under the load change (0.3 kN: tens of micrometres); measured 0.07 % of the depth (limit 5 %);
@@ -223,8 +223,8 @@ def test_off_by_default_on_plain_track(tmp_path, built_fmus):
 @pytest.mark.slow
 def test_off_by_default_on_the_default_scenario(tmp_path, built_fmus):
     """The default scenario (paper's bridge, embedded synthetic record), 0.5 s every step: no key
-    and source = "none" give bit-identical histories (the FMUs of before issue 14 gave the same
-    history bit for bit; checked by hand, docs/manual.md 'Track irregularities')."""
+    and source = "none" give bit-identical histories (a track_bridge FMU without irregularity parameters gives the
+    same history bit for bit; checked by hand, docs/manual.md 'Track irregularities')."""
     import dataclasses
 
     text = (REPO / "cosim.toml").read_text().replace('"fmus/', f'"{REPO}/fmus/')

@@ -125,7 +125,7 @@ def test_table5_sine_cases_run_and_plot(sine_runs):
     run's status, the plot, Fz >= 0, that case 3 lifts a wheel by more than 1 mm, and the PDA up to
     the derailment. The peak values of the cases are judged in test_sine_cases.py on whole runs.
 
-    The first SINE_STOP_S = 2 s cover all of it (measured on the ground design, issue 11): case 3
+    The first SINE_STOP_S = 2 s cover all of it (measured on the ground design): case 3
     lifts a wheel by more than 1 mm at 0.19 s, and the uplift criterion decides "derailed" at
     0.29 s (case 3), 1.05 s (case 2) and 1.57 s (case 1), so every run that derails still goes on
     past its derailment and its PDA before the derailment is compared with the whole run's."""
@@ -240,7 +240,7 @@ def test_bad_input_gives_clear_errors_and_leaves_nothing(tmp_path, built_fmus):
 
 
 def test_step_beyond_creep_stability_is_refused(tmp_path, built_fmus):
-    """The kinematic creep model (the treatment before issue 12) cannot run 15 m/s at 1e-4 s;
+    """The kinematic creep model cannot run 15 m/s at 1e-4 s;
     the transient model (the default) can."""
     cfg = load_config(scenario(tmp_path, built_fmus, vehicle_params="running_speed = 15.0",
                                contact_params="tangential_model = 0.0"))

@@ -1,8 +1,8 @@
 """pythonfmu 0.7 releases the slave class, instance and log queue once too often when a slave
 method raises (PySlaveInstance::handle_py_exception, then again in the destructor). Without
 subsystems.common.fmu.survives_exceptions the contact class lost one reference per failing
-instance and the fourth aborted the process ("corrupted double-linked list": the rare crash at
-exit of issue 10). Run in a child process, so that a regression aborts the child, not the suite."""
+instance and the fourth aborted the process ("corrupted double-linked list": a rare crash at
+exit). Run in a child process, so that a regression aborts the child, not the suite."""
 from __future__ import annotations
 
 import subprocess

@@ -1,4 +1,4 @@
-"""Issue 14's high-speed check: the car on the German low-disturbance track at 97 m/s, no
+"""The high-speed check: the car on the German low-disturbance track at 97 m/s, no
 earthquake, evaluated as acceptance tests process it (orchestrator/validation/ride.py: UIC 518 /
 EN 14363 filtering, sliding means and percentiles as the GENSYS course page summarises them).
 

@@ -1,4 +1,4 @@
-"""The static start under a cross-level: every wheel seated on its own rail (issue 14: a profile under the car at t = 0).
+"""The static start under a cross-level: every wheel seated on its own rail (a profile under the car at t = 0).
 
 A wheelset held level on rails of unequal heights cannot carry the car's load on each wheel; the
 vehicle unit therefore takes an initial roll ``ws{j}.roll0`` beside ``ws{j}.z0``, and the static

@@ -1,4 +1,4 @@
-"""A run owns its output folder (issue 10, items 1-3): claimed before any FMU loads, replaced only
+"""A run owns its output folder: claimed before any FMU loads, replaced only
 when it is a quakerail run and only once the new results are written, never a folder that holds
 the scenario or its inputs, never one another live run holds."""
 from __future__ import annotations

@@ -1,13 +1,13 @@
-"""The static start is a fixed point of the three units (issue 11), through the FMUs (fmpy).
+"""The static start is a fixed point of the three units, through the FMUs (fmpy).
 
 References: rest. A start at rest stays at rest: with no earthquake, on plain track (where a
 running car meets the same track everywhere) and under a car standing on a span of the paper's
 bridge, every wheel-rail force stays at its t = 0 value within 1e-6 of the wheel's static load P,
 Fz(0) is P (the vehicle's ws{j}.{s}.Fz_static at the seated heights), and every rail displacement
-stays at its t = 0 value within 1e-9 m. The defects of the earlier start (issue 11): the track was
-preloaded with Fz only, so the contact's lateral force (about 296 N per wheel at 30 m/s) pushed
-each rail apart with about 6 m/s2 from t = 0; and the wheelsets were seated against the loads of
-the car at equal heights, a few newtons off the car's loads at the seated heights on a bridge.
+stays at its t = 0 value within 1e-9 m. The defects this rules out: a track
+preloaded with Fz only, where the contact's lateral force (about 296 N per wheel at 30 m/s) pushes
+each rail apart with about 6 m/s2 from t = 0; and wheelsets seated against the loads of the car
+at equal heights, a few newtons off the car's loads at the seated heights on a bridge.
 """
 from __future__ import annotations
 
@@ -94,7 +94,7 @@ def test_running_car_on_plain_track_stays_at_rest(tmp_path, built_fmus):
 
 def test_car_standing_on_a_bridge_span_stays_at_rest(tmp_path, built_fmus):
     """The paper's bridge, the car standing (V = 0) on span 16, 0.05 s. At V = 0 the master's
-    creep-stability guard refuses 1e-4 s (issue 12); run at the step it advises."""
+    creep-stability guard refuses 1e-4 s; run at the step it advises."""
     path = write_scenario(tmp_path, built_fmus, "track_bridge", 0.0, X0_ON_SPAN, H, 0.05)
     try:
         master = Master(load_config(path))
@@ -131,7 +131,7 @@ def test_fixed_point_converges_and_holds_at_exit(tmp_path, built_fmus, bridge, x
         start = static_start(system)
         print(f"{bridge}: {start.iterations} passes, residuals {', '.join(f'{r:.2g}' for r in start.history)}")
         assert start.residual <= 1e-9 and start.iterations <= 10
-        assert start.history[0] > 1e-3  # the first pass (the earlier start) is far off
+        assert start.history[0] > 1e-3  # the first pass (Fz-only preload, equal heights) is far off
         con = system.units["contact"]
         con.exit_initialization()
         v = system.values

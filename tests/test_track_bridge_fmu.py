@@ -1,4 +1,4 @@
-"""The track_bridge FMUs built from every design file (issue 3): same interface in the same order,
+"""The track_bridge FMUs built from every design file: same interface in the same order,
 fmpy validate clean, fmpy simulate runs, static start and rigid ground through fmpy, bad design
 files rejected at build time with the file, key and reason."""
 from __future__ import annotations
@@ -46,7 +46,7 @@ def test_every_design_has_the_same_interface(fmus):
 
 
 def test_descriptions_tell_designs_apart(fmus):
-    """Issue 3: the design's key numbers appear in the description (fmpy info)."""
+    """The design's key numbers appear in the description (fmpy info)."""
     texts = {n: read_model_description(str(p)).description for n, p in fmus.items()}
     assert len(set(texts.values())) == 3
     assert "30 spans x 32 m" in texts["track_bridge"] and "5.205 Hz" in texts["track_bridge"]

@@ -1,5 +1,5 @@
-"""Closed-form checks of the track-bridge unit's model and step kernel (issue 3, 'Checks that
-must hold'). Each test states its reference. The FMU-level checks are in test_track_bridge_fmu.py."""
+"""Closed-form checks of the track-bridge unit's model and step kernel. Each
+test states its reference. The FMU-level checks are in test_track_bridge_fmu.py."""
 from __future__ import annotations
 
 import numpy as np
@@ -55,7 +55,7 @@ def test_modes_of_the_paper_bridge(paper):
     vertical 5.205 Hz. The girder mass is calibrated on the span's vertical bending as its midspan
     sees it (largest peak of the midspan frequency response, span 16): within 1 %. The lateral is
     not calibrated: the midspan lateral response to a uniform ground acceleration and the lowest
-    lateral mode must come within 3 % (issue 9). The lowest girder-vertical mode is a cluster
+    lateral mode must come within 3 %. The lowest girder-vertical mode is a cluster
     member below the span bending (bearing offset couples it with the piers' sway)."""
     print("\nfirst ten modes of the paper's bridge:")
     for i, mode in enumerate(paper.modes[:10], start=1):
@@ -244,7 +244,7 @@ def test_uniform_vertical_ground_acceleration_held(paper):
 # -- modal truncation ------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_more_modes_change_the_checks_by_less_than_one_percent(paper_undamped, paper_more_modes):
-    """Modal reduction (issue 3): the design keeps modes below 60 Hz; doubling the cut-off to 120 Hz
+    """Modal reduction: the design keeps modes below 60 Hz; doubling the cut-off to 120 Hz
     changes the static, moving-load and ground-acceleration results by < 1 %."""
     assert paper_more_modes.n_modes > paper_undamped.n_modes
     s0, s1 = static_midspan(paper_undamped), static_midspan(paper_more_modes)

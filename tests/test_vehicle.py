@@ -201,7 +201,7 @@ def test_car_body_sway_modes_match_two_dof_car_on_held_trucks(which):
 
     The default set's dampers and anti-roll reading (car_jin2016.toml, CHOICE) give both modes
     more than 20 % damping; Table 1 as printed leaves the lower sway near 2 % (why the car keeps
-    rocking after the shaking, issue 9)."""
+    rocking after the shaking)."""
     from subsystems.vehicle.parameters import PRINTED_FILE
 
     p = P if which == "default" else load_vehicle_parameters(PRINTED_FILE)

@@ -2,7 +2,7 @@
 
 What is measured, through fmpy on ``fmus/track_bridge.fmu`` (the default design,
 subsystems/track_bridge/designs/jin2016.toml) and, as informational rows, on
-``fmus/track_bridge_lowest_mode.fmu`` (the calibration before issue 9):
+``fmus/track_bridge_lowest_mode.fmu`` (the calibration on the lowest girder-vertical mode):
 
 * vertical: a 100 kN impulse (50 kN on each rail for 1 ms) at the midspan of the monitor span
   (16), then free vibration; the largest peak of the spectrum of ``monitor.z``, the span's
@@ -191,7 +191,7 @@ frequency response, `subsystems.track_bridge.fem.frf_peak`, not of the FMU): bea
 to Fig. 7; the bearing model gives both frequencies within tolerance, so no other published
 arrangement was needed.
 
-**The calibration before issue 9** (designs/jin2016_lowest_mode.toml, 18.2 t/m) tuned the lowest
+**The calibration on the lowest mode** (designs/jin2016_lowest_mode.toml, 18.2 t/m) tuned the lowest
 mode classified girder-vertical to 5.205 Hz. In a line of 30 spans that mode is one member of a
 cluster in which the spans' bending drives the piers' longitudinal sway through the bearing
 offset; the midspan hardly sees it, and its span bending sits 4 % high. With the default design
@@ -221,13 +221,13 @@ def run(out: pathlib.Path, quick: bool = False) -> Section:
         relative_check("published design.f_span_lateral against the measured lateral peak (track_bridge.fmu)",
                        s["design.f_span_lateral"], new["f_lateral"], 0.005, "Hz",
                        "the free vibration measured above (the FMU states what it has)"),
-        _info("old calibration: midspan vertical free-vibration peak (track_bridge_lowest_mode.fmu)",
+        _info("lowest-mode calibration: midspan vertical free-vibration peak (track_bridge_lowest_mode.fmu)",
               old["f_vertical"], PAPER_VERTICAL_HZ, "Hz", SOURCE_V),
-        _info("old calibration: midspan lateral free-vibration peak (track_bridge_lowest_mode.fmu)",
+        _info("lowest-mode calibration: midspan lateral free-vibration peak (track_bridge_lowest_mode.fmu)",
               old["f_lateral"], PAPER_LATERAL_HZ, "Hz", SOURCE_L),
-        _info("old calibration: lowest girder-vertical mode (track_bridge_lowest_mode.fmu; its tuning target)",
+        _info("lowest-mode calibration: lowest girder-vertical mode (track_bridge_lowest_mode.fmu; its tuning target)",
               old["summary"]["design.f_first_vertical"], PAPER_VERTICAL_HZ, "Hz", SOURCE_V),
-        _info("old calibration: lowest lateral mode (track_bridge_lowest_mode.fmu)",
+        _info("lowest-mode calibration: lowest lateral mode (track_bridge_lowest_mode.fmu)",
               old["summary"]["design.f_first_lateral"], PAPER_LATERAL_HZ, "Hz", SOURCE_L),
     ]
     plots = plot_spectra(results, out)

@@ -1,4 +1,4 @@
-"""Convergence in the time step (issue 9, item 6): does the answer stop changing when h is halved?
+"""Convergence in the time step: does the answer stop changing when h is halved?
 
 Two runs of the default car, each at h, h/2 and h/4 (h = the scenario's step, 1e-4 s, the
 paper's): one Table 5 sine case on plain track, and the default scenario's earthquake record at a
@@ -10,7 +10,7 @@ that record is searched at h and at h/2: it may move by at most one tolerance.
 
 Above the car's critical (hunting) speed, at 97 m/s, single runs do not converge in h (the car
 hunts flange to flange and its trajectory is chaotic): :func:`run_high_speed` measures convergence
-in distribution over an ensemble of minutely perturbed records, and of the DIG (issue 12).
+in distribution over an ensemble of minutely perturbed records, and of the DIG.
 
 Run: ``python -m orchestrator.validation.convergence [--out DIR] [--quick] [--high-speed]``.
 """
@@ -87,7 +87,7 @@ def sequence_checks(seq: list[tuple[float, dict]], what: str) -> list[Check]:
         checks.append(Check(f"{what}: {name} change from h = {h0:g} to {h1:g} s (values {values} {unit} at h = {hs} s; "
                             f"stops changing at h = {stop if stop is not None else 'n/a'})",
                             100 * rel, 100 * TOLERANCE, "%", f"< {100 * TOLERANCE:g} %", rel < TOLERANCE,
-                            "issue 9 item 6 (self-convergence)"))
+                            "self-convergence in the step"))
     return checks
 
 
@@ -136,10 +136,10 @@ def run(out: Path, quick: bool = False, scenario: Path = DEFAULT_SCENARIO) -> Se
                 move = abs(dig_h2 - dig_h)
                 checks.append(bound_check(f"DIG of the default record: {dig_h:.3f} g at h, {dig_h2:.3f} g at h/2; move",
                                           move, upper=SEARCH["tolerance"] + 1e-9, unit="g",
-                                          source="issue 9 item 6: at most one search tolerance"))
+                                          source="self-convergence: at most one search tolerance"))
             else:
                 checks.append(Check("DIG of the default record at h and h/2", float("nan"), None, "g",
-                                    "found at both steps", False, "issue 9 item 6"))
+                                    "found at both steps", False, "self-convergence in the step"))
     text = ("Self-convergence in the communication step h of the co-simulation (all three units step with h). "
             f"Runs at h = {base.step:g} s and its halves; peak quantities are per-step peaks (the criteria "
             "recorder sees every step, so the peak wheel load includes the impacts of landing wheels, which the "
@@ -147,7 +147,7 @@ def run(out: Path, quick: bool = False, scenario: Path = DEFAULT_SCENARIO) -> Se
     return Section("Convergence in the time step", tuple(checks), text)
 
 
-# -- above the car's hunting critical speed (issue 12: 97 m/s) ------------------------------------
+# -- above the car's hunting critical speed (97 m/s) ----------------------------------------------
 #
 # At 97 m/s the default car is above its linear critical (hunting) speed on this track, about
 # 88 m/s: after a short lateral ground pulse its lateral motion grows (+0.28 /s at 2.1 Hz on plain
@@ -228,7 +228,7 @@ def ensemble_checks(by_step: list[tuple[float, list[dict]]], what: str) -> list[
                             f"({z:.2g} standard errors; means {means} {unit} at h = {hs} s)",
                             100 * rel, 100 * TOLERANCE, "%",
                             f"< {100 * TOLERANCE:g} % or <= {STANDARD_ERRORS:g} s.e.", ok,
-                            "issue 12 (convergence in distribution above the critical speed)"))
+                            "convergence in distribution above the critical speed"))
         a, b = scale * m0[0][key], scale * m1[0][key]
         checks.append(Check(f"{what}: {name}, the single unperturbed run: {a:.4g} {unit} at h, {b:.4g} at h/2 "
                             f"(change; the ensemble at h spans {st[0]['min']:.4g}-{st[0]['max']:.4g} {unit})",
@@ -325,10 +325,11 @@ def run_high_speed(out: Path, quick: bool = False, scenario: Path = DEFAULT_SCEN
             checks.append(bound_check(f"DIG at {speed:g} m/s, median of {len(dig_members)} perturbed searches: "
                                       f"{med[0]:.3f} g at h, {med[1]:.3f} g at h/2 (ranges {rng}); move",
                                       abs(med[1] - med[0]), upper=SEARCH["tolerance"] + 1e-9, unit="g",
-                                      source="issue 12: at most one search tolerance (as at 30 m/s)"))
+                                      source="in distribution: at most one search tolerance (as at 30 m/s)"))
         else:
             checks.append(Check(f"DIG at {speed:g} m/s at h and h/2", float("nan"), None, "g",
-                                "found for every member", False, "issue 12"))
+                                "found for every member", False,
+                                "convergence in distribution above the critical speed"))
     text = (f"Convergence in the step at {speed:g} m/s, above the car's critical (hunting) speed. The car hunts "
             "flange to flange under the record, and the flange contacts and wheel lifts make its trajectory "
             "sensitive to initial conditions: single-run peaks do not converge in h, their distribution over "

@@ -1,5 +1,5 @@
 """Running safety and ride of the car on a rough track, no earthquake, evaluated the way vehicle
-acceptance tests process them (issue 14's high-speed check).
+acceptance tests process them (the high-speed check).
 
 Processing (UIC 518 and EN 14363, as summarised by the GENSYS course page "Acceptance test
 according to UIC 518 and CEN/TC 256 WG 10 publication EN 14363", gensys.se/course/UIC518_tests.html):

@@ -398,7 +398,7 @@ def survives_exceptions(cls):
     against a normal life, a failing instance ends with one reference too few on itself and on
     its log queue and two too few on its class; the class of the contact unit was freed after
     four failures and the process aborted ("corrupted double-linked list") or segfaulted at a
-    later garbage collection: the rare crash at exit of issue 10 (the first failure of a class
+    later garbage collection: a rare crash at exit (the first failure of a class
     takes one class reference more than later ones). Each exception that leaves an entry point
     therefore takes PINS references (Py_IncRef, never given back, so that not even the
     interpreter's shutdown frees them): the failing instance is kept (a few hundred kB per

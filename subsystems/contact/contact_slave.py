@@ -2,7 +2,7 @@
 inputs into an array, calls the contact kernel and exposes the outputs.
 
 Each doStep computes the wheel-rail forces from the kinematics currently set on its inputs
-(INTERFACE, coupling step 3), and so does any getReal after new inputs were set, in
+(docs/interface.md, The step sequence), and so does any getReal after new inputs were set, in
 initialization mode too, so that a master can iterate on the direct feedthrough (the static
 seating of the wheelsets) without stepping. With the transient tangential model
 (``tangential_model`` = 1, kernels.transient_creep) the unit carries an internal state, the

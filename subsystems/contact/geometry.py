@@ -12,7 +12,7 @@ table serves both wheels and L <-> R symmetry is exact.
   contact constraint; its vertical position enters the kernel as a uniform shift of the gap.
 * rail: the rail head canted by ``cant`` (top tilted toward the track centre, -Y), placed so that
   its gauge point (innermost point ``gauge_depth`` below the crown) lies at the half gauge, and
-  raised so that the reference position touches with zero gap (INTERFACE: zero displacement is
+  raised so that the reference position touches with zero gap (docs/interface.md: zero displacement is
   the geometric reference).
 
 For each (dy, phi) the vertical gap g(Y) = Z_wheel(Y) - Z_rail(Y) is sampled at ``GAP_STEP``

@@ -47,7 +47,7 @@ from subsystems.interface import (CONTACT_DY, CONTACT_FLANGE, CONTACT_FORCE_STRI
 P_R0, P_B, P_E, P_NU, P_G, P_MU, P_NORMAL, P_VFLOOR, P_ZHAI_C, P_ZHAI_EXP, P_RSPIN, P_TANGENTIAL = range(12)
 N_PARAMS = 12
 #: tangential contact models (P_TANGENTIAL): kinematic creepages, slip velocity / max(V, floor)
-#: (algebraic; the treatment before issue 12), or transient creep with a tangential state
+#: (algebraic), or transient creep with a tangential state
 TANGENTIAL_KINEMATIC, TANGENTIAL_TRANSIENT = 0.0, 1.0
 #: tangential state of one contact point: elastic creep displacements along x, across (in the
 #: contact plane) and the spin's (S_X, S_Y m; S_SPIN rad); see transient_creep

@@ -441,8 +441,8 @@ def tuned_frequency(p: BridgeParameters, target: str = "span") -> float:
     """The frequency tune_girder_mass tunes: ``"span"`` the span's bending as its midspan sees it
     (largest peak of the midspan vertical free vibration of the design's monitor span, see
     frf_peak); ``"lowest"`` the lowest mode classified girder-vertical (one member of the 30-span
-    cluster, coupled with the piers' sway through the bearing offset: the calibration before
-    issue 9, kept in designs/jin2016_lowest_mode.toml)."""
+    cluster, coupled with the piers' sway through the bearing offset: the alternative
+    calibration, designs/jin2016_lowest_mode.toml)."""
     if target not in TUNING_TARGETS:
         raise ValueError(f"tuning target must be one of {TUNING_TARGETS}, got {target!r}")
     bridge = assemble(p)

@@ -268,7 +268,7 @@ def _german_psd(coef: Mapping[str, float]) -> Callable[[str, np.ndarray], np.nda
 # Checked against public copies of the table: k, W_c and the A_v column (Lei & Noda's table as
 # reproduced, in m^2.rad/m, e.g. 1.2107e-4 for class 1). The A_a and W_s columns (Zhai 2020, Garg &
 # Dukkipati 1984) agree digit for digit with three independent public implementations (two Python,
-# one documentation table; checked in session 5), not with the printed table itself, which no
+# one documentation table), not with the printed table itself, which no
 # stored copy holds; the cross-level/gauge form above could not be checked that way (those
 # implementations give only the vertical and alignment spectra).
 FRA_K = 0.25

@@ -1,4 +1,4 @@
-"""The track_bridge unit's irregularity options (issue 14): the FMU parameters that choose a
+"""The track_bridge unit's irregularity options: the FMU parameters that choose a
 profile, their codes, and the profile they make (subsystems/track_bridge/irregularity.py).
 
 FMU parameters (all fixed at initialisation):

@@ -8,7 +8,7 @@ Inputs layout (the interface order): [ground.ay, ground.az, ws1.x .. ws4.x,
 ws1.L.Fy, ws1.L.Fz, ws1.R.Fy, ws1.R.Fz, .. ws4.R.Fz, speed]. F is the force BY the rail ON the
 wheel; speed (the car's forward speed) serves the track irregularity only (add_irregularity).
 
-Track irregularity (issue 14): a geometric offset r(x) of the rail head from the rail's nominal,
+Track irregularity: a geometric offset r(x) of the rail head from the rail's nominal,
 perfectly straight line, added to the rail kinematics after pack_outputs by add_irregularity; the
 rail and deck equations and the pad forces do not see it (the wheel-rail force does, through the
 contact unit). Its rows are those of irregularity.Profile.samples: 0 lateral left, 1 vertical

@@ -7,7 +7,7 @@ then has.
 
 --target span (default): the largest peak of the midspan vertical free vibration of the design's
 monitor span (the span's own bending, what a car and a midspan accelerometer see).
---target lowest: the lowest mode classified girder-vertical (the calibration before issue 9,
+--target lowest: the lowest mode classified girder-vertical (the alternative calibration,
 designs/jin2016_lowest_mode.toml).
 """
 from __future__ import annotations

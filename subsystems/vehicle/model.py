@@ -11,7 +11,7 @@ between points A and B stores the virtual work of its force on the relative moti
 d = (T_A - T_B) q, which gives K += B^T k B, C += B^T c B with B = T_A - T_B: the virtual-work
 assembly the paper cites (Jin et al. 2016, section 2.1, ref. [15]), done by a loop over the
 elements instead of by hand. The wheel-rail forces map to wheelset generalised forces the same
-way, through the transpose of the contact point's T (the paper's eq 5 in the INTERFACE's signs).
+way, through the transpose of the contact point's T (the paper's eq 5 in the signs of docs/interface.md).
 
 Geometry (heights read in Zhai's notation, see car_jin2016.toml): primary springs at the wheelset
 centre height, h3 below the truck CG, at x = +-Lt, y = +-b1; secondary springs h2 above the truck
