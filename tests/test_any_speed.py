@@ -1,9 +1,9 @@
-"""Any running speed at the default step (issue 12): the paper's car on the paper's bridge under
+"""Any running speed at the default step: the paper's car on the paper's bridge under
 the default scenario's record, through the FMUs, standing, crawling, at the paper's speed and at
 97 m/s, all at h = 1e-4 s with the default (transient creep) contact.
 
 Reference for "no ringing": Zhai's explicit predictor, where unstable on the rail's lateral mode,
-rings at the Nyquist frequency 1/(2h) (INTERFACE.md; measured at h = 3e-4 s: 99.9 % of the rail's
+rings at the Nyquist frequency 1/(2h) (docs/interface.md, "The step sequence"; measured at h = 3e-4 s: 99.9 % of the rail's
 lateral velocity spectrum lies above 0.4/h); a stable run carries almost none there."""
 from __future__ import annotations
 

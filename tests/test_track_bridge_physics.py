@@ -1,5 +1,5 @@
-"""Closed-form checks of the track-bridge unit's model and step kernel (issue 3, 'Checks that
-must hold'). Each test states its reference. The FMU-level checks are in test_track_bridge_fmu.py."""
+"""Closed-form checks of the track-bridge unit's model and step kernel. Each
+test states its reference. The FMU-level checks are in test_track_bridge_fmu.py."""
 from __future__ import annotations
 
 import numpy as np
@@ -55,7 +55,7 @@ def test_modes_of_the_paper_bridge(paper):
     vertical 5.205 Hz. The girder mass is calibrated on the span's vertical bending as its midspan
     sees it (largest peak of the midspan frequency response, span 16): within 1 %. The lateral is
     not calibrated: the midspan lateral response to a uniform ground acceleration and the lowest
-    lateral mode must come within 3 % (issue 9). The lowest girder-vertical mode is a cluster
+    lateral mode must come within 3 %. The lowest girder-vertical mode is a cluster
     member below the span bending (bearing offset couples it with the piers' sway)."""
     print("\nfirst ten modes of the paper's bridge:")
     for i, mode in enumerate(paper.modes[:10], start=1):
@@ -244,7 +244,7 @@ def test_uniform_vertical_ground_acceleration_held(paper):
 # -- modal truncation ------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_more_modes_change_the_checks_by_less_than_one_percent(paper_undamped, paper_more_modes):
-    """Modal reduction (issue 3): the design keeps modes below 60 Hz; doubling the cut-off to 120 Hz
+    """Modal reduction: the design keeps modes below 60 Hz; doubling the cut-off to 120 Hz
     changes the static, moving-load and ground-acceleration results by < 1 %."""
     assert paper_more_modes.n_modes > paper_undamped.n_modes
     s0, s1 = static_midspan(paper_undamped), static_midspan(paper_more_modes)
@@ -283,7 +283,7 @@ def test_ground_design_rail_deflection():
 
 
 def test_rail_off_the_bridge_rests_on_rigid_ground(paper):
-    """INTERFACE.md: off the bridge the deck terms are those of the ground: zero deck outputs and
+    """docs/interface.md, "The FMU files": off the bridge the deck terms are those of the ground: zero deck outputs and
     the ground-design rail deflection P / K_rv, on the paper's bridge FMU model too."""
     inputs = wheel_inputs(-5.0, 5.0e4)
     x = static_equilibrium(paper, inputs)
@@ -294,7 +294,7 @@ def test_rail_off_the_bridge_rests_on_rigid_ground(paper):
 
 
 def test_lateral_signs(paper):
-    """INTERFACE.md signs: F is by the rail on the wheel, so a wheel pushed left (Fy > 0) pushes its
+    """docs/interface.md, "Frames, signs and units": F is by the rail on the wheel, so a wheel pushed left (Fy > 0) pushes its
     rail right: rail_y = -Fy / K_rh on rigid ground (K_rh = 2 k_h / beta_h = 5.381e7 N/m, [rail.derived]).
     A constant lateral ground acceleration to the left leaves the deck (relative) to the right."""
     inputs = wheel_inputs(-5.0, 0.0)
