@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.quakerail-installed
 
-.PHONY: env fmus test check run bench validate clean
+.PHONY: env fmus test test-validation check run bench validate clean
 
 env: $(STAMP)
 
@@ -17,13 +17,17 @@ $(STAMP): pyproject.toml
 fmus: $(STAMP)
 	$(BIN)/orchestrator build
 
-## test: run the whole test suite (builds the FMUs first)
+## test: run the test suite, all but the paper's re-derived findings (builds the FMUs first)
 test: fmus
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -m "not validation"
+
+## test-validation: the tests that re-derive the paper's findings over whole IDA studies (about an hour on 2 cores)
+test-validation: fmus
+	$(BIN)/python -m pytest -m validation
 
 ## check: run the fast tests only, the suite without those marked slow (under a minute; builds the FMUs first)
 check: fmus
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -m "not slow and not validation"
 
 ## run: build the FMUs and run the default scenario into a new runs/<date-time>/ folder
 run: fmus

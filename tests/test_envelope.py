@@ -80,6 +80,7 @@ def test_the_variants_are_valid_study_variants(tmp_path):
         assert [v.name for v in study.variants] == [v[0] for v in E.VARIANTS]
 
 
+@pytest.mark.validation
 @pytest.mark.slow
 @pytest.mark.skipif(not RECORDS.is_dir(), reason="the shared records folder is absent")
 def test_quick_envelope_on_two_real_records(tmp_path):

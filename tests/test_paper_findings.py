@@ -37,6 +37,7 @@ def run(folder: Path, text: str) -> dict:
     return json.loads((result.study.output / "statistics.json").read_text())
 
 
+@pytest.mark.validation
 @pytest.mark.slow
 def test_the_vertical_component_changes_dig_by_little(tmp_path, built_fmus):
     stats = run(tmp_path, f"""[study]
@@ -59,6 +60,7 @@ workers = 2
     assert e["holds"] is True, e          # more than half the records with |Ir| < 10 %
 
 
+@pytest.mark.validation
 @pytest.mark.slow
 @pytest.mark.skipif(not RECORDS_DIR.is_dir(), reason="the shared records folder is absent")
 def test_did_scatters_less_than_dig_on_the_papers_records(tmp_path, built_fmus):
