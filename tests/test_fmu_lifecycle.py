@@ -61,3 +61,39 @@ def test_two_hundred_instantiate_step_free_cycles(unit, built_fmus, tmp_path):
     assert int(fields["left"]) == 1, f"{unit}: {fields['left']} extracted FMU copies while running (one shared)"
     left = [p for p in tmp_path.iterdir() if p.name.startswith("quakerail_")]
     assert left == [], f"{unit}: extracted FMU copies left in the temp folder after the process ended: {left}"
+
+
+REFCOUNT_CHILD = textwrap.dedent("""
+    import gc, sys
+    from orchestrator.fmi import FmuUnit
+
+    path, entry = sys.argv[1], sys.argv[2]
+    counts = []
+    for n in range(12):
+        unit = FmuUnit(path, instance_name=f"i{n}")
+        unit.close()
+        gc.collect()
+        counts.append(sys.getrefcount(sys.modules[entry].__dict__))
+    print(*counts)
+""")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("unit", ["vehicle", "track_bridge", "contact"])
+def test_the_entry_modules_namespace_keeps_its_references(unit, built_fmus, tmp_path):
+    """pythonfmu 0.7 releases one reference to the entry module's namespace per instance that it
+    never took (PySlaveInstance.cpp, findClass); the entry module gives it back
+    (orchestrator.build.entry_source). Measured without that: the namespace is freed at the
+    second instance ("Failed to instantiate model"); with the whole slave script as entry module
+    its count grew by 6 per instance (a slave class leaked each time). So the count must stay
+    the same from instance to instance: neither falling towards a freed namespace nor growing."""
+    import zipfile
+
+    with zipfile.ZipFile(built_fmus[unit]) as zf:
+        entry = zf.read("resources/slavemodule.txt").decode().strip()
+    env = dict(os.environ, TMPDIR=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", REFCOUNT_CHILD, str(built_fmus[unit]), entry],
+                          capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, f"{unit}: exit {proc.returncode}\n{proc.stderr[-3000:]}"
+    counts = [int(c) for c in proc.stdout.split()]
+    assert len(set(counts[1:])) == 1, f"{unit}: reference counts of the entry module's namespace {counts}"
