@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from orchestrator import criteria as criteria_table
 from orchestrator.ground_motion import MAX_RECORD_G, check_sine, check_synthetic
 from subsystems.common.params import read_toml
 from subsystems.track_bridge import irregularity_parameters
@@ -91,14 +92,18 @@ SINE = {
     "frequency": _real(None, positive=True, doc="Hz"),
     "cycles": _real(5.0, positive=True),
 }
-CRITERIA = {
-    "uplift_limit": _real(0.028, positive=True, doc="wheel uplift for vertical derailment, m (Jin et al. 2016)"),
-    "lateral_limit": _real(0.094, positive=True, doc="lateral wheel-rail displacement for lateral derailment, m"),
-    "derailment_coefficient_limit": _real(0.8, positive=True, doc="Q/P (GB/T 5599-2019)"),
-    "unloading_rate_limit": _real(0.65, positive=True, doc="dP/P (GB/T 5599-2019)"),
-    "axle_lateral_force_limit": _real(None, positive=True, doc="N; default 15 kN + P0/3 (GB/T 5599-2019)"),
-    "verdict": Key((list,), ["uplift", "lateral"], doc="criteria that decide 'derailed'"),
-}
+def criteria_keys() -> dict[str, Key]:
+    """The [criteria] table's keys: each criterion's limit (orchestrator/criteria.py) and the verdict."""
+    keys = {c.limit: _real(c.default, positive=True, doc=c.doc) for c in criteria_table.table()}
+    keys["verdict"] = Key((list,), list(criteria_table.off_the_rails()), doc="criteria that decide 'derailed'")
+    return keys
+
+
+def criteria_names() -> tuple[str, ...]:
+    """The criteria a verdict may name (orchestrator/criteria.py)."""
+    return criteria_table.names()
+
+
 OUTPUT = {
     "directory": Key((str,), "runs/default"),
     "plots": Key((bool,), True),
@@ -122,11 +127,10 @@ IRREGULARITY = {
                    "profile's taper; a profile under the car is seated on too, the wheelsets rolled)"),
     "file": Key((str,), None, doc="measured profile (source = 'file'), relative to the scenario file"),
 }
-TOP = {"simulation": SIMULATION, "units": None, "ground_motion": GROUND, "criteria": CRITERIA, "output": OUTPUT,
+TOP = {"simulation": SIMULATION, "units": None, "ground_motion": GROUND, "criteria": None, "output": OUTPUT,
        "track": TRACK}
 #: the track_bridge FMU parameters that [track.irregularity] sets (not to be given twice)
 IRREGULARITY_PARAMETERS = (*irregularity_parameters.PARAMETER_NAMES, irregularity_parameters.FILE_PARAMETER)
-CRITERIA_NAMES = ("uplift", "lateral", "derailment_coefficient", "unloading_rate", "axle_lateral_force")
 
 
 def _show(value: Any, limit: int = 80) -> str:
@@ -207,12 +211,34 @@ class GroundMotionConfig:
 
 @dataclass(frozen=True)
 class CriteriaConfig:
-    uplift_limit: float
-    lateral_limit: float
-    derailment_coefficient_limit: float
-    unloading_rate_limit: float
-    axle_lateral_force_limit: float | None
+    """[criteria], checked: each criterion's limit by its key (orchestrator/criteria.py; None: the
+    limit the criterion derives from the static wheel loads), in the table's order, and the criteria
+    that decide the verdict. A limit reads as an attribute too (``criteria.uplift_limit``)."""
+
+    limits: dict[str, float | None]
     verdict: tuple[str, ...]
+
+    @classmethod
+    def of(cls, verdict: tuple[str, ...] | None = None, **limits) -> "CriteriaConfig":
+        """The package defaults (orchestrator/criteria.py) with the given limits and verdict."""
+        unknown = sorted(set(limits) - {c.limit for c in criteria_table.table()})
+        if unknown:
+            raise TypeError(f"unknown criteria limit(s) {', '.join(unknown)}")
+        return cls({c.limit: limits.get(c.limit, c.default) for c in criteria_table.table()},
+                   tuple(criteria_table.off_the_rails() if verdict is None else verdict))
+
+    def with_limits(self, **limits) -> "CriteriaConfig":
+        """A copy with the given limits changed."""
+        unknown = sorted(set(limits) - set(self.limits))
+        if unknown:
+            raise TypeError(f"unknown criteria limit(s) {', '.join(unknown)}")
+        return CriteriaConfig({**self.limits, **limits}, self.verdict)
+
+    def __getattr__(self, name: str):
+        limits = self.__dict__.get("limits")
+        if limits is not None and name in limits:
+            return limits[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -441,13 +467,14 @@ def load_config(path: Path | str, check_files: bool = True) -> CosimConfig:
                           "more than any earthquake has (recorded peaks reach about 4 g)")
     ground = GroundMotionConfig(gm["source"], gm["components"], gm["pga_lateral_g"], synth, at2, sine, record)
 
-    crit = check_table(raw.get("criteria", {}), CRITERIA, f"{where} [criteria]")
-    bad = [c for c in crit["verdict"] if c not in CRITERIA_NAMES]
+    crit = check_table(raw.get("criteria", {}), criteria_keys(), f"{where} [criteria]")
+    names = criteria_names()
+    bad = [c for c in crit["verdict"] if c not in names]
     if bad or not crit["verdict"]:
         raise ConfigError(f"{where} [criteria].verdict: unknown criterion {', '.join(map(str, bad)) or '(empty list)'}; "
-                          f"allowed: {', '.join(CRITERIA_NAMES)}")
-    criteria = CriteriaConfig(crit["uplift_limit"], crit["lateral_limit"], crit["derailment_coefficient_limit"],
-                              crit["unloading_rate_limit"], crit["axle_lateral_force_limit"], tuple(crit["verdict"]))
+                          f"allowed: {', '.join(names)}")
+    verdict = tuple(crit.pop("verdict"))
+    criteria = CriteriaConfig(crit, verdict)
 
     track = check_table(raw.get("track", {}), TRACK, f"{where} [track]")
     irregularity = check_irregularity(track["irregularity"], base, f"{where} [track.irregularity]")

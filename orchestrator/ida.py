@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator import criteria as criteria_table
 from orchestrator.config import ConfigError, check_record_file, check_table, load_config
 from orchestrator.ground_motion import FORMATS, G as G_ACC, GroundMotion, from_files
 from orchestrator.search import HuntFill, seeded
@@ -54,14 +55,18 @@ from orchestrator.suite import EMBEDDED_SUITE
 from subsystems.common.params import read_toml
 
 CASES = ("L", "L+V")
-#: a study's criterion -> the displacement criteria that decide its runs' verdict. 'either' (the
-#: default): a wheel lifted 28 mm or displaced 94 mm laterally, whichever comes first (Jin et al.
-#: 2016, section 2.4: both are the paper's derailment criteria, the lateral one the "real"
-#: derailment); 'uplift' or 'lateral' alone selects one, and a run that exceeded the other is then
-#: reported as such (``other_exceedances``), never silently safe.
-STUDY_CRITERIA = {"either": ("uplift", "lateral"), "uplift": ("uplift",), "lateral": ("lateral",)}
-#: the displacement criteria: past either a wheel is off its rail (the DID reading stops there too)
-OFF_THE_RAILS = ("uplift", "lateral")
+
+
+def study_criteria_table() -> dict[str, tuple[str, ...]]:
+    """A study's criterion -> the criteria that decide its runs' verdict: the criteria off the
+    rails of the criteria table (orchestrator/criteria.py; past one a wheel is off its rail, and
+    the DID reading stops there too). 'either' (the default): any of them, whichever comes first
+    (a wheel lifted 28 mm or displaced 94 mm laterally; Jin et al. 2016, section 2.4: both are the
+    paper's derailment criteria, the lateral one the "real" derailment); one of them by name
+    selects it alone, and a run that exceeded another is then reported as such
+    (``other_exceedances``), never silently safe."""
+    off = criteria_table.off_the_rails()
+    return {"either": off, **{name: (name,) for name in off}}
 #: running speeds a speed study accepts (m/s): the contact's transient creep covers 0..100 m/s
 SPEED_RANGE = (0.0, 100.0)
 #: start rules of a speed study: 'centred' (:func:`centred_start`) or 'scenario' (the scenario's x0)
@@ -245,8 +250,9 @@ def load_study(path: Path | str) -> Study:
     st = check_table(raw.get("study", {}), {
         "scenario": _k((str,), required=True, doc="base scenario file (units, step, criteria)"),
         "cases": _k((list,), ["L", "L+V"]),
-        "criterion": _k((str,), "either", choices=tuple(STUDY_CRITERIA),
-                        doc="either: uplift or lateral, whichever first; or one of them alone"),
+        "criterion": _k((str,), "either", choices=tuple(study_criteria_table()),
+                        doc=f"either: {' or '.join(criteria_table.off_the_rails())}, whichever first; "
+                            "or one of them alone"),
         "output": _k((str,), "studies/default"),
         "stop_time": _k((float, int), None, positive=True, doc="cut every run at this time (s)"),
         "step": _k((float, int), None, positive=True, doc="override the scenario's step (s)"),
@@ -547,10 +553,13 @@ def _entries_changed(stored: object, expected: object, paths: dict) -> str:
     return ", ".join(out)
 
 
-#: what a stored summary must hold to be used: key -> accepted types
-SUMMARY_KEYS = {"status": (str,), "message": (str,), "exceedances": (dict,), "max_uplift_m": (float, int),
-                "max_lateral_displacement_m": (float, int), "pga_lateral_g": (float, int),
-                "pga_vertical_g": (float, int), "pda_lateral_g": (float, int), "pda_vertical_g": (float, int)}
+def summary_keys() -> dict[str, tuple[type, ...]]:
+    """What a stored summary must hold to be used: key -> accepted types (the peak of each
+    criterion off the rails, orchestrator/criteria.py, among them)."""
+    return {"status": (str,), "message": (str,), "exceedances": (dict,),
+            **{f"max_{c.summary}": (float, int) for c in criteria_table.table() if c.off_the_rails},
+            "pga_lateral_g": (float, int), "pga_vertical_g": (float, int), "pda_lateral_g": (float, int),
+            "pda_vertical_g": (float, int)}
 
 
 def read_json(path: Path) -> tuple[object, str | None]:
@@ -573,10 +582,11 @@ def summary_problem(summary: object) -> str | None:
     """Why a stored summary cannot be used (None: it can)."""
     if not isinstance(summary, dict):
         return f"holds {type(summary).__name__}, not a run summary"
-    missing = [k for k in SUMMARY_KEYS if k not in summary]
+    keys = summary_keys()
+    missing = [k for k in keys if k not in summary]
     if missing:
-        return f"lacks {', '.join(missing)}" if len(missing) < len(SUMMARY_KEYS) else "holds no run summary"
-    bad = [k for k, types in SUMMARY_KEYS.items() if not isinstance(summary[k], types) or isinstance(summary[k], bool)]
+        return f"lacks {', '.join(missing)}" if len(missing) < len(keys) else "holds no run summary"
+    bad = [k for k, types in keys.items() if not isinstance(summary[k], types) or isinstance(summary[k], bool)]
     if bad:
         return f"has a wrong type for {', '.join(bad)}"
     if summary["status"] not in ("completed", "diverged", "interrupted"):
@@ -636,7 +646,7 @@ class RunTask:
     step: float | None
     did: str = "beneath_car"       # reading of DID, a key of DID_READINGS
     fingerprint: dict | None = None  # of this run; stored beside its summary (None: not checked)
-    criterion: str = "either"        # the study's criterion (STUDY_CRITERIA): the runs' verdict (and DID's end)
+    criterion: str = "either"        # the study's criterion (study_criteria_table): the runs' verdict (and DID's end)
     #: vehicle parameter overrides of this run, (name, value) pairs: a speed study's running_speed
     #: (m/s) and x0 (m); () for a study at the scenario's own speed and start
     overrides: tuple[tuple[str, float], ...] = ()
@@ -666,17 +676,22 @@ def run_directory(study: Study, record: str, case: str, pga: float, speed: float
     return path
 
 
-KEEP = ("status", "message", "derailed", "exceedances", "max_uplift_m", "max_lateral_displacement_m",
-        "max_derailment_coefficient", "max_unloading_rate", "pga_lateral_g", "pga_vertical_g", "pda_lateral_g",
-        "pda_vertical_g", "pda_lateral_before_derailment_g", "pda_vertical_before_derailment_g",
-        *(key.format(axis=axis) for key in list(DID_READINGS.values())[1:] for axis in ("lateral", "vertical")),
-        "max_wheel_load_N", "retried", "record_pga_lateral_g", "record_pga_vertical_g")
+def keep() -> tuple[str, ...]:
+    """The keys of a run's summary that a study keeps: the peak of each criterion the criteria
+    table marks ``study`` (orchestrator/criteria.py) among them."""
+    return ("status", "message", "derailed", "exceedances",
+            *(f"max_{c.summary}" for c in criteria_table.table() if c.study),
+            "pga_lateral_g", "pga_vertical_g", "pda_lateral_g",
+            "pda_vertical_g", "pda_lateral_before_derailment_g", "pda_vertical_before_derailment_g",
+            *(key.format(axis=axis) for key in list(DID_READINGS.values())[1:] for axis in ("lateral", "vertical")),
+            "max_wheel_load_N", "retried", "record_pga_lateral_g", "record_pga_vertical_g")
 
 
 def kept(summary: dict) -> dict:
-    """What the study keeps of a run's summary: the KEEP keys and ``end_time_s``, the simulation
-    time the run reached (from its ``run`` entry; absent in a failed run's)."""
-    out = {k: v for k, v in summary.items() if k in KEEP}
+    """What the study keeps of a run's summary: the :func:`keep` keys and ``end_time_s``, the
+    simulation time the run reached (from its ``run`` entry; absent in a failed run's)."""
+    keys = keep()
+    out = {k: v for k, v in summary.items() if k in keys}
     end = (summary.get("run") or {}).get("end_time_s") if isinstance(summary.get("run"), dict) else None
     if isinstance(end, (int, float)) and not isinstance(end, bool):
         out["end_time_s"] = float(end)
@@ -1010,12 +1025,13 @@ def case_label(key: tuple) -> str:
 #: messages of a 'diverged' run that mean the physics blew up: the master's bound and finiteness
 #: check ("diverged at step ..."), or an FMU's own check of its outputs ("non-finite ...")
 def study_criteria(criterion: str) -> tuple[str, ...]:
-    """The displacement criteria that decide the verdict of a study's runs (STUDY_CRITERIA); a
-    single criterion name stands for itself."""
+    """The criteria that decide the verdict of a study's runs (study_criteria_table); a single
+    criterion name stands for itself."""
+    choices = study_criteria_table()
     try:
-        return STUDY_CRITERIA[criterion]
+        return choices[criterion]
     except KeyError:
-        raise ValueError(f"unknown study criterion {criterion!r}; known: {', '.join(STUDY_CRITERIA)}") from None
+        raise ValueError(f"unknown study criterion {criterion!r}; known: {', '.join(choices)}") from None
 
 
 def outcome(summary: dict, criterion: str) -> str:
@@ -1024,8 +1040,8 @@ def outcome(summary: dict, criterion: str) -> str:
     The master gives 'completed' or 'diverged'; 'diverged' covers both a run that left physics
     (displacements beyond metres, non-finite values) and an FMU error while stepping. A completed
     run derails when one of its criteria (study_criteria) was exceeded. A diverged run derails if
-    one of them, or either displacement criterion (uplift 28 mm, lateral 94 mm: a wheel off its
-    rail), was exceeded before it stopped (the car off its rails and flying: an uplift study's run
+    one of them, or any criterion off the rails (criteria.off_the_rails: uplift 28 mm, lateral 94 mm,
+    a wheel off its rail), was exceeded before it stopped (the car off its rails and flying: an uplift study's run
     that derails laterally and then falls off never reaches its own criterion); one that diverged
     before any of them gives no verdict, whatever stopped it: a numerical blow-up or a software
     error is not a derailment. A task that raised ('failed') failed."""
@@ -1034,7 +1050,8 @@ def outcome(summary: dict, criterion: str) -> str:
     exceeded = any(exceedances.get(c) is not None for c in study_criteria(criterion))
     if status == "completed":
         return "derailed" if exceeded else "safe"
-    if status == "diverged" and (exceeded or any(exceedances.get(c) is not None for c in OFF_THE_RAILS)):
+    if status == "diverged" and (exceeded or any(exceedances.get(c) is not None
+                                                 for c in criteria_table.off_the_rails())):
         return "derailed"
     return "failed"
 
@@ -1046,7 +1063,7 @@ def decided_by(summary: dict, criterion: str) -> str | None:
     if outcome(summary, criterion) != "derailed":
         return None
     exceedances = summary.get("exceedances") or {}
-    for names in (study_criteria(criterion), OFF_THE_RAILS):
+    for names in (study_criteria(criterion), criteria_table.off_the_rails()):
         hits = [(e["time_s"], c) for c in names if isinstance(e := exceedances.get(c), dict)]
         if hits:
             return min(hits)[1]
@@ -1059,7 +1076,7 @@ def other_exceedances(summary: dict, criterion: str) -> list[str]:
     reported, never silently safe); empty for the study criterion 'either'."""
     exceedances = summary.get("exceedances") or {}
     own = study_criteria(criterion)
-    return [c for c in OFF_THE_RAILS if c not in own and exceedances.get(c) is not None]
+    return [c for c in criteria_table.off_the_rails() if c not in own and exceedances.get(c) is not None]
 
 
 def derailed(summary: dict, criterion: str) -> bool:
@@ -1651,7 +1668,7 @@ def table(result: StudyResult) -> list[dict]:
 def other_runs(result: StudyResult, record: str, case: str) -> dict[str, list[float]]:
     """For a single-criterion study: per displacement criterion outside it, the intensities of
     the runs of the search (record, case) that exceeded it ({} for the criterion 'either')."""
-    others = [c for c in OFF_THE_RAILS if c not in study_criteria(result.study.criterion)]
+    others = [c for c in criteria_table.off_the_rails() if c not in study_criteria(result.study.criterion)]
     out: dict[str, list[float]] = {c: [] for c in others}
     for key, run in result.runs.items():
         if key[0] == record and key[1] == case and len(key) == 3:
@@ -1664,7 +1681,7 @@ def other_criterion_lines(result: StudyResult) -> list[str]:
     """Lines for table6.md and report.md: the runs of a single-criterion study that exceeded the
     other displacement criterion, and how many of them the study judged safe."""
     crit = result.study.criterion
-    others = [c for c in OFF_THE_RAILS if c not in study_criteria(crit)]
+    others = [c for c in criteria_table.off_the_rails() if c not in study_criteria(crit)]
     lines = []
     for other in others:
         hits = [(k, v) for k, v in sorted(result.runs.items()) if other in other_exceedances(v, crit)]

@@ -518,6 +518,8 @@ class Master:
             from orchestrator.compiled import CompiledRun
 
             why = CompiledRun.problem(sys_, sources, watch)
+            if why is None and criteria.quantity_criteria:  # the compiled loop runs update_criteria's rows only
+                why = f"criteria {', '.join(criteria.quantity_criteria)} are not compiled"
             for unit in sys_.units.values():
                 if why is None:
                     unit.transport = "compiled"

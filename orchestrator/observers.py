@@ -7,7 +7,8 @@ The algorithm (orchestrator/algorithm.py) only steps and exchanges. Around it:
 - an *observer* is told the start (``start(0, t0, values)``) and every completed step
   (``step_complete(n, t_n, values)``, n = 1, 2, ...) and may ask to stop by returning a
   :class:`Stop`; ``finish()`` is called once at the end, however the run ended. A new
-  criterion or stopping rule is one small class and one line in the master's list.
+  stopping rule is one small class and one line in the master's list; a new derailment
+  criterion is one entry in the criteria table (orchestrator/criteria.py).
 
 The criteria recorder follows the paper (Jin et al. 2016, section 2.4) and GB/T 5599-2019:
 wheel uplift (vertical derailment, 28 mm) and lateral wheel-rail displacement (lateral
@@ -25,14 +26,19 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from orchestrator.config import CRITERIA_NAMES, CriteriaConfig
+from orchestrator import criteria as criteria_table
+from orchestrator.config import CriteriaConfig
 from subsystems.interface import WHEELS, WHEELSETS
 
 QP_MIN_LOAD_FRACTION = 0.05
 N_WHEELS = len(WHEELS)
 N_WHEELSETS = len(WHEELSETS)
-#: criteria, rows of CriteriaRecorder.peak (the order of config.CRITERIA_NAMES)
+#: the rows of CriteriaRecorder.peak that update_criteria computes: the first criteria.KERNEL_ROWS
+#: entries of the criteria table, which must be these (per, quantity, measure) in this order
 UPLIFT, LATERAL, QP, UNLOADING, AXLE = range(5)
+KERNEL_CRITERIA = (("wheel", "ws{j}.{s}.uplift", "value"), ("wheel", "ws{j}.{s}.dy", "abs"),
+                   ("wheel", "ws{j}.{s}.Fy, ws{j}.{s}.Fz", "Q/P"), ("wheel", "ws{j}.{s}.Fz", "dP/P"),
+                   ("axle", "ws{j}.L.Fy, ws{j}.R.Fy", "axle sum"))
 #: rows of the wheel index table passed to update_criteria: value-vector index of each wheel's
 #: Fx, Fy, Fz, uplift and dy (columns: wheels in WHEELS order)
 W_FX, W_FY, W_FZ, W_UPLIFT, W_DY = range(5)
@@ -270,6 +276,29 @@ def update_deck_peaks(values, deck_i, ground_i, monitor_i, first_time, freeze_ma
             peaks[1, 2] = abs(mz - gz)
 
 
+@numba.njit(cache=True)
+def update_quantity_criteria(values, quantity_i, absolute, row0, limits, peak, peak_time, first_time, first_where, t):
+    """Update the criteria read straight from one output quantity, rows ``row0``.. of the arrays
+    of update_criteria (the criteria table's entries after its kernel rows), with the values at
+    ``t`` (s): quantity_i (k, 8) int: value-vector index of row row0 + r's quantity per column
+    (wheel, or wheelset for a per-axle criterion; -1: no such column); absolute (k,) bool: judged
+    by the quantity's magnitude. Called before update_criteria, so that an exceedance here ends
+    ACC_PDA_BEFORE at the same step as one there."""
+    for r in range(quantity_i.shape[0]):
+        c = row0 + r
+        for w in range(quantity_i.shape[1]):
+            i = quantity_i[r, w]
+            if i < 0:
+                continue
+            m = abs(values[i]) if absolute[r] else values[i]
+            if m > peak[c, w]:
+                peak[c, w] = m
+                peak_time[c, w] = t
+            if m >= limits[c] and first_time[c] < 0.0:
+                first_time[c] = t
+                first_where[c] = w
+
+
 @dataclass
 class Verdict:
     derailed: bool
@@ -296,24 +325,43 @@ class CriteriaRecorder(Observer):
                                 system.idx([f"ws{j}.deck_az_abs" for j in WHEELSETS])])
         self.ground_i = system.idx(["ground.ay", "ground.az"])
         self.p0 = np.asarray(static_loads, dtype=float)
-        axle_load_kn = 2.0 * float(np.mean(self.p0)) / 1e3
-        self.axle_limit = criteria.axle_lateral_force_limit or (15.0 + axle_load_kn / 3.0) * 1e3
-        self.limits = np.array([criteria.uplift_limit, criteria.lateral_limit, criteria.derailment_coefficient_limit,
-                                criteria.unloading_rate_limit, self.axle_limit])
+        # one row per criterion of the table (orchestrator/criteria.py), in its order
+        self.table = table = criteria_table.table()
+        kernel = tuple((c.per, c.quantity, c.measure) for c in table[:criteria_table.KERNEL_ROWS])
+        if kernel != KERNEL_CRITERIA:
+            raise ValueError(f"the criteria table's first {criteria_table.KERNEL_ROWS} entries are {kernel}; "
+                             f"update_criteria computes {KERNEL_CRITERIA}")
+        #: each criterion's limit: the scenario's value, else the one it derives from the static loads
+        self.limit_values = {c.name: criteria.limits[c.limit] if criteria.limits[c.limit] is not None
+                             else c.derived_limit(self.p0) for c in table}
+        self.limits = np.array([self.limit_values[c.name] for c in table], dtype=float)
         self.verdict_criteria = criteria.verdict
-        self.peak = np.zeros((5, N_WHEELS))
-        self.peak[UNLOADING] = -np.inf
-        self.peak_time = np.zeros((5, N_WHEELS))
-        self.first_time = -np.ones(5)
-        self.first_where = -np.ones(5, dtype=np.int64)
+        n = len(table)
+        self.peak = np.zeros((n, N_WHEELS))
+        for row, c in enumerate(table):
+            if c.floor != 0.0:
+                self.peak[row] = c.floor
+        self.peak_time = np.zeros((n, N_WHEELS))
+        self.first_time = -np.ones(n)
+        self.first_where = -np.ones(n, dtype=np.int64)
         self.acc = np.zeros((3, 2))
-        self.verdict_mask = np.array([name in criteria.verdict for name in CRITERIA_NAMES])
-        # the deck readings of DID stop at the derailment by the verdict's criteria or by either
-        # displacement criterion, whichever comes first: past 94 mm lateral (or 28 mm uplift) the
-        # wheel is off its rail, and what the deck feels then is the impacts of a car off its rails
-        # (a lateral derailment that precedes the uplift verdict drove one deck reading to 10 g)
-        self.freeze_mask = self.verdict_mask.copy()
-        self.freeze_mask[[UPLIFT, LATERAL]] = True
+        self.verdict_mask = np.array([c.name in criteria.verdict for c in table])
+        # the deck readings of DID stop at the derailment by the verdict's criteria or by a criterion
+        # off the rails, whichever comes first: past 94 mm lateral (or 28 mm uplift) the wheel is
+        # off its rail, and what the deck feels then is the impacts of a car off its rails (a
+        # lateral derailment that precedes the uplift verdict drove one deck reading to 10 g)
+        self.freeze_mask = self.verdict_mask | np.array([c.off_the_rails for c in table])
+        # the criteria after the kernel's rows, read straight from their quantity
+        direct = table[criteria_table.KERNEL_ROWS:]
+        self.quantity_i = -np.ones((len(direct), N_WHEELS), dtype=np.int64)
+        for r, c in enumerate(direct):
+            if c.measure not in criteria_table.DIRECT_MEASURES:
+                raise ValueError(f"criterion {c.name}: measure {c.measure!r} is not computed by update_criteria; "
+                                 f"one read from its quantity is one of {', '.join(criteria_table.DIRECT_MEASURES)}")
+            names = ([c.quantity.format(j=j, s=s) for j, s in WHEELS] if c.per == "wheel"
+                     else [c.quantity.format(j=j) for j in WHEELSETS])
+            self.quantity_i[r, :len(names)] = system.idx(names)
+        self.quantity_abs = np.array([c.measure == "abs" for c in direct], dtype=np.bool_)
         self.fz_max = np.zeros(N_WHEELS)
         # readings of DID beside pda_before, up to the derailment (m/s2): [lateral, vertical] x
         # [beneath the car relative to the ground, monitor midspan absolute, monitor midspan relative]
@@ -338,8 +386,16 @@ class CriteriaRecorder(Observer):
         reading)."""
         return self.acc[ACC_PDA_BEFORE]
 
+    @property
+    def quantity_criteria(self) -> tuple[str, ...]:
+        """The criteria judged by update_quantity_criteria (not by update_criteria)."""
+        return tuple(c.name for c in self.table[criteria_table.KERNEL_ROWS:])
+
     def update(self, values: np.ndarray, t: float) -> int:
         """Take the values at ``t``; returns the first wheel with a non-finite input, or -1."""
+        if self.quantity_i.shape[0]:
+            update_quantity_criteria(values, self.quantity_i, self.quantity_abs, criteria_table.KERNEL_ROWS,
+                                     self.limits, self.peak, self.peak_time, self.first_time, self.first_where, t)
         bad = update_criteria(values, self.wheel_i, self.deck_i, self.ground_i, self.p0, self.limits,
                               self.freeze_mask, self.peak, self.peak_time, self.first_time, self.first_where,
                               self.acc, self.fz_max, t)
@@ -352,27 +408,24 @@ class CriteriaRecorder(Observer):
             self.update(values, t)
         return None
 
+    def where(self, c: int) -> str:
+        """Where criterion row ``c`` was first exceeded: its wheel, or its wheelset (per axle)."""
+        where = int(self.first_where[c])
+        return f"ws{WHEELSETS[where]}" if self.table[c].per == "axle" else wheel_label(where)
+
     def verdict(self) -> Verdict:
-        hits = [(self.first_time[c], name) for c, name in enumerate(CRITERIA_NAMES)
-                if name in self.verdict_criteria and self.first_time[c] >= 0.0]
+        hits = [(self.first_time[c], crit.name) for c, crit in enumerate(self.table)
+                if crit.name in self.verdict_criteria and self.first_time[c] >= 0.0]
         if not hits:
             return Verdict(False, None, None, None)
         t, name = min(hits)
-        c = CRITERIA_NAMES.index(name)
-        where = int(self.first_where[c])
-        label = f"ws{WHEELSETS[where]}" if c == AXLE else wheel_label(where)
-        return Verdict(True, name, label, float(t))
+        c = [crit.name for crit in self.table].index(name)
+        return Verdict(True, name, self.where(c), float(t))
 
     def exceedances(self) -> dict[str, dict | None]:
-        out = {}
-        for c, name in enumerate(CRITERIA_NAMES):
-            if self.first_time[c] < 0:
-                out[name] = None
-            else:
-                where = int(self.first_where[c])
-                out[name] = {"time_s": float(self.first_time[c]),
-                             "where": f"ws{WHEELSETS[where]}" if c == AXLE else wheel_label(where)}
-        return out
+        return {crit.name: None if self.first_time[c] < 0 else {"time_s": float(self.first_time[c]),
+                                                                "where": self.where(c)}
+                for c, crit in enumerate(self.table)}
 
 
 class HistoryRecorder(Observer):

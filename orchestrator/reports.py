@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator import criteria as criteria_table
 from orchestrator.ground_motion import G
 from orchestrator.observers import HistoryRecorder
 from subsystems.interface import WHEELS
@@ -77,16 +78,12 @@ def write_csv_rows(path: Path, rows: list[dict], columns: list[str]) -> None:
 
 
 def summary_table(summary: dict) -> str:
+    """The console table of a run: each criterion's peak against its limit (orchestrator/criteria.py),
+    PGA, PDA and the verdict."""
     lim = summary["limits"]
-    rows = [
-        ("max wheel uplift", f"{summary['max_uplift_m'] * 1e3:.2f} mm", f"{lim['uplift_m'] * 1e3:.0f} mm"),
-        ("max lateral wheel-rail displacement", f"{summary['max_lateral_displacement_m'] * 1e3:.2f} mm",
-         f"{lim['lateral_displacement_m'] * 1e3:.0f} mm"),
-        ("max derailment coefficient Q/P", f"{summary['max_derailment_coefficient']:.3f}",
-         f"{lim['derailment_coefficient']:.2f}"),
-        ("max unloading rate dP/P", f"{summary['max_unloading_rate']:.3f}", f"{lim['unloading_rate']:.2f}"),
-        ("max axle lateral force", f"{summary['max_axle_lateral_force_N'] / 1e3:.1f} kN",
-         f"{lim['axle_lateral_force_N'] / 1e3:.1f} kN"),
+    rows = [(c.label, c.unit.text(summary[f"max_{c.summary}"], c.digits[0]), c.unit.text(lim[c.summary], c.digits[1]))
+            for c in criteria_table.table()]
+    rows += [
         ("PGA lateral / vertical", f"{summary['pga_lateral_g']:.3f} g / {summary['pga_vertical_g']:.3f} g", ""),
         ("PDA lateral / vertical", f"{summary['pda_lateral_g']:.3f} g / {summary['pda_vertical_g']:.3f} g", ""),
     ]
@@ -136,7 +133,7 @@ def plot_run(directory: Path, history: HistoryRecorder, summary: dict) -> list[P
     fig, ax = plt.subplots(figsize=(9, 4))
     for j, s in WHEELS:
         ax.plot(t, col(f"ws{j}.{s}.uplift") * 1e3, lw=0.8, label=f"ws{j} {s}")
-    ax.axhline(summary["limits"]["uplift_m"] * 1e3, color="r", ls="--", label="limit")
+    ax.axhline(summary["limits"][criteria_table.named("uplift").summary] * 1e3, color="r", ls="--", label="limit")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("wheel uplift (mm)")
     ax.set_title("wheel uplift against the vertical derailment limit")

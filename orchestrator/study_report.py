@@ -37,10 +37,6 @@ FRACTIONS = (0.16, 0.50, 0.84)
 #: the intensity measures of the fragilities: key -> (table column prefix, label)
 MEASURES = {"PGA": ("DIG", "lateral PGA at derailment, DIG (g)"),
             "PDA": ("DID", "lateral PDA beneath the car up to derailment, DID (g)")}
-#: the response measure of each displacement criterion: (run summary key, its limit's key in
-#: [criteria], label)
-CRITERION_MEASURE = {"uplift": ("max_uplift_m", "uplift_limit", "max wheel uplift"),
-                     "lateral": ("max_lateral_displacement_m", "lateral_limit", "max lateral wheel-rail displacement")}
 #: captions of the plots report.md knows (others are embedded under their file name)
 CAPTIONS = {
     "uplift_vs_pga.png": "Criterion measure against lateral PGA, per record (Fig. 18)",
@@ -57,17 +53,19 @@ def _tag(case: str) -> str:
 
 
 def criterion_limit(study, name: str | None = None) -> float:
-    """The limit (m) of a displacement criterion (default: the study's, which must then be a single
-    one): the scenario's ``[criteria]`` value, else the package default (orchestrator.config.CRITERIA)."""
-    from orchestrator.config import CRITERIA
+    """The limit (SI) of a criterion off the rails (default: the study's, which must then be a single
+    one): the scenario's ``[criteria]`` value, else the criteria table's default
+    (orchestrator/criteria.py)."""
+    from orchestrator import criteria
     from subsystems.common.params import read_toml
 
-    key = CRITERION_MEASURE[name or study.criterion][1]
+    crit = criteria.named(name or study.criterion)
+    key = crit.limit
     try:
         value = read_toml(study.scenario).get("criteria", {}).get(key)
     except Exception:  # noqa: BLE001 - unreadable scenario: the default limit
         value = None
-    return float(value) if isinstance(value, (int, float)) and value > 0 else float(CRITERIA[key].default)
+    return float(value) if isinstance(value, (int, float)) and value > 0 else float(crit.default)
 
 
 @dataclass(frozen=True)
@@ -98,25 +96,35 @@ class Measure:
 
 def criterion_text(study) -> str:
     """The study's criterion in words, with its limits (report.md)."""
+    from orchestrator import criteria
     from orchestrator.ida import study_criteria
 
     names = study_criteria(study.criterion)
-    parts = [f"{n} {criterion_limit(study, n) * 1e3:g} mm" for n in names]
+    parts = [f"{n} {_shown(criteria.named(n), criterion_limit(study, n))}" for n in names]
     if len(names) > 1:
         return f"{study.criterion}: " + " or ".join(parts) + ", whichever is exceeded first"
     return parts[0] + " alone"
 
 
 def measure_of(study) -> Measure:
-    """The :class:`Measure` of a study's criterion (limits from its scenario)."""
+    """The :class:`Measure` of a study's criterion (limits from its scenario; summary keys, labels
+    and units from the criteria table, orchestrator/criteria.py)."""
+    from orchestrator import criteria
     from orchestrator.ida import study_criteria
 
     names = study_criteria(study.criterion)
-    parts = tuple((CRITERION_MEASURE[n][0], criterion_limit(study, n)) for n in names)
+    crits = [criteria.named(n) for n in names]
+    parts = tuple((f"max_{c.summary}", criterion_limit(study, c.name)) for c in crits)
     if len(names) == 1:
-        return Measure(CRITERION_MEASURE[names[0]][2], "mm", 1e3, parts[0][1], parts)
-    return Measure("displacement demand ratio (max of uplift / " + f"{parts[0][1] * 1e3:g} mm and lateral / "
-                   f"{parts[1][1] * 1e3:g} mm)", "", 1.0, 1.0, parts)
+        return Measure(crits[0].label, crits[0].unit.name, crits[0].unit.scale, parts[0][1], parts)
+    return Measure("displacement demand ratio (max of " +
+                   " and ".join(f"{c.name} / {_shown(c, lim)}" for c, (_, lim) in zip(crits, parts)) + ")",
+                   "", 1.0, 1.0, parts)
+
+
+def _shown(crit, value: float) -> str:
+    """A criterion's limit as report.md writes it: ``%g`` in the criterion's unit (28 mm)."""
+    return f"{crit.unit.show(value):g} {crit.unit.name}".rstrip()
 
 
 # -- fragility functions ---------------------------------------------------------------------

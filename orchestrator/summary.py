@@ -3,22 +3,29 @@ from __future__ import annotations
 
 import numpy as np
 
+from orchestrator import criteria as criteria_table
 from orchestrator.ground_motion import G
-from orchestrator.observers import (AXLE, LATERAL, QP, UNLOADING, UPLIFT, CriteriaRecorder, HistoryRecorder,
-                                    wheel_label)
+from orchestrator.observers import CriteriaRecorder, HistoryRecorder, wheel_label
 from subsystems.interface import WHEELS, WHEELSETS
 
 
 def summarise(master, history: HistoryRecorder, recorder: CriteriaRecorder, info: dict) -> dict:
     """The run's summary.json: status, verdict, peaks of every criterion (overall and per wheel),
     PGA and PDA readings, limits, static loads, the FMUs and the scenario, from the observers of
-    a finished :meth:`~orchestrator.master.Master.run` (``info``: what the algorithm returned)."""
+    a finished :meth:`~orchestrator.master.Master.run` (``info``: what the algorithm returned).
+    Each criterion of the recorder's table gives max_<summary>, limits.<summary> and, judged per
+    wheel, per_wheel.<summary> (orchestrator/criteria.py)."""
     verdict = recorder.verdict()
     peak = recorder.peak
+    table = recorder.table
 
     def per_wheel(c):
         return {wheel_label(w): float(peak[c, w]) for w in range(len(WHEELS))}
 
+    def columns(c):
+        return len(WHEELS) if table[c].per == "wheel" else len(WHEELSETS)
+
+    unloading = peak[criteria_table.row("unloading_rate")]
     cfg = master.config
     return {
         "status": info["status"],
@@ -26,13 +33,9 @@ def summarise(master, history: HistoryRecorder, recorder: CriteriaRecorder, info
         "derailed": verdict.derailed,
         "derailment": None if not verdict.derailed else
         {"criterion": verdict.criterion, "wheel": verdict.wheel, "time_s": verdict.time},
-        "max_uplift_m": float(peak[UPLIFT].max()),
-        "max_lateral_displacement_m": float(peak[LATERAL].max()),
-        "max_derailment_coefficient": float(peak[QP].max()),
-        "max_unloading_rate": float(peak[UNLOADING].max()),
-        "max_axle_lateral_force_N": float(peak[AXLE, :len(WHEELSETS)].max()),
+        **{f"max_{crit.summary}": float(peak[c, :columns(c)].max()) for c, crit in enumerate(table)},
         "max_wheel_load_N": float(recorder.fz_max.max()),
-        "min_wheel_load_N": float(np.min(recorder.p0 * (1.0 - peak[UNLOADING]))),
+        "min_wheel_load_N": float(np.min(recorder.p0 * (1.0 - unloading))),
         "pga_lateral_g": float(recorder.pga[0] / G),
         "pga_vertical_g": float(recorder.pga[1] / G),
         "pda_lateral_g": float(recorder.pda[0] / G),
@@ -47,13 +50,10 @@ def summarise(master, history: HistoryRecorder, recorder: CriteriaRecorder, info
         "pda_vertical_midspan_before_derailment_g": float(recorder.deck_peaks_before[1, 1] / G),
         "pda_lateral_midspan_relative_before_derailment_g": float(recorder.deck_peaks_before[0, 2] / G),
         "pda_vertical_midspan_relative_before_derailment_g": float(recorder.deck_peaks_before[1, 2] / G),
-        "limits": {"uplift_m": cfg.criteria.uplift_limit, "lateral_displacement_m": cfg.criteria.lateral_limit,
-                   "derailment_coefficient": cfg.criteria.derailment_coefficient_limit,
-                   "unloading_rate": cfg.criteria.unloading_rate_limit, "axle_lateral_force_N": recorder.axle_limit},
+        "limits": {crit.summary: recorder.limit_values[crit.name] for crit in table},
         "exceedances": recorder.exceedances(),
-        "per_wheel": {"uplift_m": per_wheel(UPLIFT), "lateral_displacement_m": per_wheel(LATERAL),
-                      "derailment_coefficient": per_wheel(QP), "unloading_rate": per_wheel(UNLOADING),
-                   "max_wheel_load_N": {wheel_label(w): float(f) for w, f in enumerate(recorder.fz_max)}},
+        "per_wheel": {**{crit.summary: per_wheel(c) for c, crit in enumerate(table) if crit.per == "wheel"},
+                      "max_wheel_load_N": {wheel_label(w): float(f) for w, f in enumerate(recorder.fz_max)}},
         "static_wheel_loads_N": {wheel_label(w): float(p) for w, p in enumerate(recorder.p0)},
         "ground_motion": None if master.ground is None else
         {"name": master.ground.name, "duration_s": master.ground.duration, "dt_s": master.ground.dt},

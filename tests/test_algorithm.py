@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from orchestrator.algorithm import ZhaiSequence, simulate
-from orchestrator.config import CRITERIA_NAMES, CriteriaConfig, UnitConfig
+from orchestrator import criteria as criteria_table
+from orchestrator.config import CriteriaConfig, UnitConfig
 from orchestrator.observers import (AXLE, LATERAL, QP, UNLOADING, UPLIFT, CriteriaRecorder, DivergenceGuard,
                                     GroundInput, HistoryRecorder, Interrupt, LeaveBridge, Observer, Stop,
                                     StopAtDerailment)
@@ -188,9 +189,9 @@ P0 = 70_000.0   # N, a static wheel load of the paper's car (about 14 t axle)
 
 def criteria(**kw) -> tuple[System, CriteriaRecorder]:
     system = make_system()
-    cfg = CriteriaConfig(uplift_limit=0.028, lateral_limit=0.094, derailment_coefficient_limit=0.8,
-                         unloading_rate_limit=0.65, axle_lateral_force_limit=kw.get("axle"),
-                         verdict=kw.get("verdict", ("uplift", "lateral")))
+    cfg = CriteriaConfig.of(uplift_limit=0.028, lateral_limit=0.094, derailment_coefficient_limit=0.8,
+                            unloading_rate_limit=0.65, axle_lateral_force_limit=kw.get("axle"),
+                            verdict=kw.get("verdict", ("uplift", "lateral")))
     rec = CriteriaRecorder(system, np.full(len(WHEELS), P0), cfg)
     return system, rec
 
@@ -210,9 +211,9 @@ def put(system, signals: dict | None = None, **named):
 def test_axle_limit_is_gb5599_from_the_static_load():
     """H <= 15 + P0/3 kN with P0 the static axle load in kN (GB/T 5599-2019): 2 x 70 kN -> 61.67 kN."""
     _, rec = criteria()
-    assert rec.axle_limit == pytest.approx((15.0 + 140.0 / 3.0) * 1e3, rel=1e-12)
+    assert rec.limit_values["axle_lateral_force"] == pytest.approx((15.0 + 140.0 / 3.0) * 1e3, rel=1e-12)
     _, rec = criteria(axle=50e3)
-    assert rec.axle_limit == 50e3
+    assert rec.limit_values["axle_lateral_force"] == 50e3
 
 
 def test_derailment_coefficient_and_unloading_rate():
@@ -287,7 +288,7 @@ def test_stop_at_derailment_stops_at_the_verdict_step():
     system = make_system(steps={"contact": con_step})
     for j, s in WHEELS:
         system.units["contact"].value[f"ws{j}.{s}.Fz"] = P0
-    cfg = CriteriaConfig(0.028, 0.094, 0.8, 0.65, None, ("uplift",))
+    cfg = CriteriaConfig.of(verdict=("uplift",))
     rec = CriteriaRecorder(system, np.full(8, P0), cfg)
     info = simulate(ZhaiSequence(system, H), 100, observers=[rec, StopAtDerailment(rec)])
     assert info["steps"] == 7 and "uplift, ws2.L" in info["message"]
@@ -295,7 +296,7 @@ def test_stop_at_derailment_stops_at_the_verdict_step():
 
 
 def test_criteria_names_order_matches_rows():
-    assert CRITERIA_NAMES.index("uplift") == UPLIFT and CRITERIA_NAMES.index("axle_lateral_force") == AXLE
+    assert criteria_table.row("uplift") == UPLIFT and criteria_table.row("axle_lateral_force") == AXLE
 
 
 # -- settle time ---------------------------------------------------------------------------------

@@ -55,7 +55,7 @@ def test_stop_at_the_derailment_is_the_same_step(built_fmus):
     """Table 5 case 3 lifts the wheels by several mm: with a 1 mm uplift limit the run stops at
     its first exceedance, at the same step and with the same message in both loops."""
     cfg = sine_on_plain_track(built_fmus, stop_at="derailment")
-    cfg = dataclasses.replace(cfg, criteria=dataclasses.replace(cfg.criteria, uplift_limit=1e-3))
+    cfg = dataclasses.replace(cfg, criteria=cfg.criteria.with_limits(uplift_limit=1e-3))
     info, summary = compare(cfg, stop_time=2.0)
     assert info["status"] == "completed" and "stopped at the derailment (uplift" in info["message"]
     assert 0 < info["steps"] < 20000 and summary["derailed"]

@@ -190,9 +190,10 @@ def test_values_that_cannot_run_are_refused_at_load(tmp_path, text, pattern):
 def test_defaults_are_each_callers_own():
     """A table or list default (e.g. [ground_motion].sine = {}) is copied, so that a caller of
     check_table (the scenario and study loaders) changing its result cannot change the schema."""
-    from orchestrator.config import CRITERIA, GROUND, check_table
+    from orchestrator.config import GROUND, check_table, criteria_keys
 
     out = check_table({}, GROUND, "x")
     out["sine"]["amplitude"] = 1.0
-    check_table({}, CRITERIA, "x")["verdict"].append("wobble")
-    assert GROUND["sine"].default == {} and CRITERIA["verdict"].default == ["uplift", "lateral"]
+    keys = criteria_keys()
+    check_table({}, keys, "x")["verdict"].append("wobble")
+    assert GROUND["sine"].default == {} and keys["verdict"].default == ["uplift", "lateral"]

@@ -101,7 +101,7 @@ def good_value(key: C.Key):
         options.append(st.sampled_from(FILES))
         options.append(st.sampled_from(ODD_PATHS))
     if list in key.types:
-        options.append(st.lists(st.sampled_from(C.CRITERIA_NAMES + ("wobble",)), max_size=3))
+        options.append(st.lists(st.sampled_from(C.criteria_names() + ("wobble",)), max_size=3))
     if bool in key.types:
         options.append(st.booleans())
     return st.one_of(options)
@@ -139,7 +139,7 @@ RANDOM = st.fixed_dictionaries({}, optional={
     "simulation": table(C.SIMULATION),
     "units": st.one_of(UNITS, UNITS, UNITS, UNITS, SCALARS),
     "ground_motion": GROUND,
-    "criteria": table(C.CRITERIA),
+    "criteria": table(C.criteria_keys()),
     "output": table(C.OUTPUT),
     "extra": ANY,
 })
@@ -156,7 +156,7 @@ VALID = {
     "criteria": {"uplift_limit": 0.028, "verdict": ["uplift", "lateral"]},
     "output": {"directory": "runs/x", "plots": False},
 }
-SCHEMAS = {("simulation",): C.SIMULATION, ("ground_motion",): C.GROUND, ("criteria",): C.CRITERIA,
+SCHEMAS = {("simulation",): C.SIMULATION, ("ground_motion",): C.GROUND, ("criteria",): C.criteria_keys(),
            ("output",): C.OUTPUT, ("ground_motion", "synthetic"): C.SYNTHETIC, ("ground_motion", "record"): C.RECORD,
            ("ground_motion", "at2"): C.AT2, ("ground_motion", "sine"): C.SINE,
            **{("units", role): C.UNIT for role in C.ROLES}}
@@ -239,7 +239,7 @@ def _check_outcome(path: Path, check_files: bool) -> str:
     if gm.source == "synthetic":
         s = gm.synthetic
         assert s["seed"] >= 0 and 0 < s["dt"] <= s["duration"]
-    assert set(cfg.criteria.verdict) <= set(C.CRITERIA_NAMES) and cfg.criteria.verdict
+    assert set(cfg.criteria.verdict) <= set(C.criteria_names()) and cfg.criteria.verdict
     assert {(w, n): k.default for w, schema in SCHEMAS.items() for n, k in schema.items()} == DEFAULTS
     return "loaded"
 

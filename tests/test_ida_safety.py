@@ -152,7 +152,7 @@ def test_fingerprint_covers_fmus_code_step_and_each_record_file(tmp_path, monkey
     run = tmp_path / "run"
     run.mkdir()
     (run / "summary.json").write_text(json.dumps({"status": "completed", "message": "", "exceedances": {},
-                                                  **{k: 0.1 for k in ida.SUMMARY_KEYS if k.endswith(("_m", "_g"))}}))
+                                                  **{k: 0.1 for k in ida.summary_keys() if k.endswith(("_m", "_g"))}}))
     (run / "fingerprint.json").write_text(json.dumps(fp.run("A")))
     assert stored_run(run, fp.run("A")).state == "ok"
     (tmp_path / "B.txt").write_text("0 0.0\n0.01 0.3\n0.02 -0.1\n")  # another record: A's runs stand

@@ -73,7 +73,7 @@ def plant(folder: Path, fingerprint: dict) -> Path:
     """A sound stored run of ``fingerprint``."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "summary.json").write_text(json.dumps({"status": "completed", "message": "", "exceedances": {},
-                                                     **{k: 0.1 for k in ida.SUMMARY_KEYS if k.endswith(("_m", "_g"))}}))
+                                                     **{k: 0.1 for k in ida.summary_keys() if k.endswith(("_m", "_g"))}}))
     (folder / "fingerprint.json").write_text(json.dumps(fingerprint))
     return folder
 

@@ -30,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator import criteria as criteria_table
 from orchestrator.config import load_config
 from orchestrator.ground_motion import SINE_CASES, sine_case
 from orchestrator.master import Master
-from orchestrator.observers import LATERAL, UPLIFT
 from orchestrator.validation import Check, Section, bound_check
 from subsystems.vehicle.parameters import PRINTED_FILE, overrides_of
 
@@ -165,12 +165,13 @@ def run_case(case: int, track: str = "plain track", vehicle_parameters: dict[str
             master.close()
     verdict = recorder.verdict()
     col = history.column
+    uplift, lateral = criteria_table.row("uplift"), criteria_table.row("lateral")
     return CaseResult(
         case=case, track=track, label=label, status=info["status"], message=info["message"],
         input_end_s=5.0 / frequency, time=col("time").copy(),
         fz_left=col("ws1.L.Fz").copy(), fz_right=col("ws1.R.Fz").copy(),
-        peak_uplift_m=float(recorder.peak[UPLIFT].max()), peak_uplift_ws1_m=float(recorder.peak[UPLIFT, :2].max()),
-        peak_lateral_m=float(recorder.peak[LATERAL].max()), lateral_exceeded=bool(recorder.first_time[LATERAL] >= 0),
+        peak_uplift_m=float(recorder.peak[uplift].max()), peak_uplift_ws1_m=float(recorder.peak[uplift, :2].max()),
+        peak_lateral_m=float(recorder.peak[lateral].max()), lateral_exceeded=bool(recorder.first_time[lateral] >= 0),
         peak_fz_step_ws1_N=float(recorder.fz_max[:2].max()),
         derailed=verdict.derailed, criterion=verdict.criterion, derail_time_s=verdict.time, wall_s=info["wall_time_s"])
 

@@ -59,7 +59,7 @@ QUICK_IDS = (1, 8)
 RUNNING_SPEED = 30.0      # m/s (108 km/h)
 X0 = 20.5                 # m, wheelset 1 at t = 0: the whole car on span 1
 STEP = 1.0e-4             # s, the paper's step
-CRITERION = "either"      # uplift 28 mm or lateral 94 mm, whichever first (ida.STUDY_CRITERIA)
+CRITERION = "either"      # uplift 28 mm or lateral 94 mm, whichever first (ida.study_criteria_table)
 SEARCH = {"start": 0.05, "step": 0.05, "growth": 0.05, "tolerance": 0.01, "maximum": 2.0}
 QUICK_TOLERANCE = 0.02    # g, the first look (twice the full study's bracket)
 DAMPING = (0.02, 0.05)
