@@ -55,18 +55,6 @@ from orchestrator.suite import EMBEDDED_SUITE
 from subsystems.common.params import read_toml
 
 CASES = ("L", "L+V")
-
-
-def study_criteria_table() -> dict[str, tuple[str, ...]]:
-    """A study's criterion -> the criteria that decide its runs' verdict: the criteria off the
-    rails of the criteria table (orchestrator/criteria.py; past one a wheel is off its rail, and
-    the DID reading stops there too). 'either' (the default): any of them, whichever comes first
-    (a wheel lifted 28 mm or displaced 94 mm laterally; Jin et al. 2016, section 2.4: both are the
-    paper's derailment criteria, the lateral one the "real" derailment); one of them by name
-    selects it alone, and a run that exceeded another is then reported as such
-    (``other_exceedances``), never silently safe."""
-    off = criteria_table.off_the_rails()
-    return {"either": off, **{name: (name,) for name in off}}
 #: running speeds a speed study accepts (m/s): the contact's transient creep covers 0..100 m/s
 SPEED_RANGE = (0.0, 100.0)
 #: start rules of a speed study: 'centred' (:func:`centred_start`) or 'scenario' (the scenario's x0)
@@ -1034,15 +1022,28 @@ def study_criteria(criterion: str) -> tuple[str, ...]:
         raise ValueError(f"unknown study criterion {criterion!r}; known: {', '.join(choices)}") from None
 
 
+def study_criteria_table() -> dict[str, tuple[str, ...]]:
+    """A study's criterion -> the criteria that decide its runs' verdict: the criteria off the
+    rails of the criteria table (orchestrator/criteria.py; past one a wheel is off its rail, and
+    the DID reading stops there too). 'either' (the default): any of them, whichever comes first
+    (a wheel lifted 28 mm or displaced 94 mm laterally; Jin et al. 2016, section 2.4: both are the
+    paper's derailment criteria, the lateral one the "real" derailment); one of them by name
+    selects it alone, and a run that exceeded another is then reported as such
+    (``other_exceedances``), never silently safe."""
+    off = criteria_table.off_the_rails()
+    return {"either": off, **{name: (name,) for name in off}}
+
+
 def outcome(summary: dict, criterion: str) -> str:
     """'derailed', 'safe' or 'failed' (no verdict: never a derailment).
 
     The master gives 'completed' or 'diverged'; 'diverged' covers both a run that left physics
     (displacements beyond metres, non-finite values) and an FMU error while stepping. A completed
     run derails when one of its criteria (study_criteria) was exceeded. A diverged run derails if
-    one of them, or any criterion off the rails (criteria.off_the_rails: uplift 28 mm, lateral 94 mm,
-    a wheel off its rail), was exceeded before it stopped (the car off its rails and flying: an uplift study's run
-    that derails laterally and then falls off never reaches its own criterion); one that diverged
+    one of them, or any criterion off the rails (criteria.off_the_rails: uplift 28 mm, lateral
+    94 mm, a wheel off its rail), was exceeded before it stopped (the car off its rails and flying:
+    an uplift study's run that derails laterally and then falls off never reaches its own
+    criterion); one that diverged
     before any of them gives no verdict, whatever stopped it: a numerical blow-up or a software
     error is not a derailment. A task that raised ('failed') failed."""
     status = summary.get("status")

@@ -276,6 +276,19 @@ def update_deck_peaks(values, deck_i, ground_i, monitor_i, first_time, freeze_ma
             peaks[1, 2] = abs(mz - gz)
 
 
+@dataclass
+class Verdict:
+    derailed: bool
+    criterion: str | None
+    wheel: str | None
+    time: float | None
+
+
+def wheel_label(w: int) -> str:
+    j, s = WHEELS[w]
+    return f"ws{j}.{s}"
+
+
 @numba.njit(cache=True)
 def update_quantity_criteria(values, quantity_i, absolute, row0, limits, peak, peak_time, first_time, first_where, t):
     """Update the criteria read straight from one output quantity, rows ``row0``.. of the arrays
@@ -297,19 +310,6 @@ def update_quantity_criteria(values, quantity_i, absolute, row0, limits, peak, p
             if m >= limits[c] and first_time[c] < 0.0:
                 first_time[c] = t
                 first_where[c] = w
-
-
-@dataclass
-class Verdict:
-    derailed: bool
-    criterion: str | None
-    wheel: str | None
-    time: float | None
-
-
-def wheel_label(w: int) -> str:
-    j, s = WHEELS[w]
-    return f"ws{j}.{s}"
 
 
 class CriteriaRecorder(Observer):
