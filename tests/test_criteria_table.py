@@ -46,6 +46,10 @@ def test_table_holds_the_papers_criteria():
     assert criteria.gb5599_axle_limit(np.full(8, P0)) == pytest.approx((15.0 + 140.0 / 3.0) * 1e3, rel=1e-12)
     assert ida.study_criteria_table() == {"either": ("uplift", "lateral"), "uplift": ("uplift",),
                                           "lateral": ("lateral",)}
+    for field in ("name", "summary", "limit"):   # each names one criterion in config and summary.json
+        values = [getattr(c, field) for c in criteria.table()]
+        assert len(set(values)) == len(values), field
+    assert all(c.per in criteria.PER and c.measure in criteria.MEASURES for c in criteria.table())
 
 
 def test_added_criterion_in_config_recorder_and_study(sixth, tmp_path):
