@@ -179,6 +179,18 @@ class Progress(Observer):
 
 
 @numba.njit(cache=True)
+def _judge(c, w, m, t, limits, peak, peak_time, first_time, first_where):
+    """Criterion ``c``'s measure ``m`` at wheel (or wheelset) ``w`` and time ``t``: its peak, the
+    time of the peak, and the first time (and where) it reached its limit."""
+    if m > peak[c, w]:
+        peak[c, w] = m
+        peak_time[c, w] = t
+    if m >= limits[c] and first_time[c] < 0.0:
+        first_time[c] = t
+        first_where[c] = w
+
+
+@numba.njit(cache=True)
 def update_criteria(values, wheel_i, deck_i, ground_i, p0, limits, freeze_mask, peak, peak_time, first_time,
                     first_where, acc, fz_max, t):
     """Update the criteria with the values at time ``t`` (s).
@@ -210,21 +222,10 @@ def update_criteria(values, wheel_i, deck_i, ground_i, p0, limits, freeze_mask, 
                     abs(fy) / fz if fz >= QP_MIN_LOAD_FRACTION * p0[w] else 0.0,
                     (p0[w] - fz) / p0[w])
         for c in range(4):
-            m = measures[c]
-            if m > peak[c, w]:
-                peak[c, w] = m
-                peak_time[c, w] = t
-            if m >= limits[c] and first_time[c] < 0.0:
-                first_time[c] = t
-                first_where[c] = w
+            _judge(c, w, measures[c], t, limits, peak, peak_time, first_time, first_where)
     for j in range(deck_i.shape[1]):
         h = abs(values[wheel_i[W_FY, 2 * j]] + values[wheel_i[W_FY, 2 * j + 1]])
-        if h > peak[AXLE, j]:
-            peak[AXLE, j] = h
-            peak_time[AXLE, j] = t
-        if h >= limits[AXLE] and first_time[AXLE] < 0.0:
-            first_time[AXLE] = t
-            first_where[AXLE] = j
+        _judge(AXLE, j, h, t, limits, peak, peak_time, first_time, first_where)
         for d in range(2):
             a = abs(values[deck_i[d, j]])
             if a > acc[ACC_PDA, d]:
@@ -304,12 +305,7 @@ def update_quantity_criteria(values, quantity_i, absolute, row0, limits, peak, p
             if i < 0:
                 continue
             m = abs(values[i]) if absolute[r] else values[i]
-            if m > peak[c, w]:
-                peak[c, w] = m
-                peak_time[c, w] = t
-            if m >= limits[c] and first_time[c] < 0.0:
-                first_time[c] = t
-                first_where[c] = w
+            _judge(c, w, m, t, limits, peak, peak_time, first_time, first_where)
 
 
 class CriteriaRecorder(Observer):
