@@ -40,6 +40,8 @@ CHILD = textwrap.dedent("""
             marks[n + 1] = rss_mb()
     left = set(glob.glob(os.path.join(tempfile.gettempdir(), "*"))) - before
     print(f"rss20={marks[20]:.1f} rss{cycles}={marks[cycles]:.1f} left={len(left)}")
+    from orchestrator.cli import end_process
+    end_process(0)  # as the orchestrator command ends (see end_process)
 """)
 
 

@@ -7,6 +7,7 @@ import json
 import os
 import signal
 import subprocess
+from pathlib import Path
 import sys
 import threading
 import time
@@ -71,8 +72,15 @@ def test_ctrl_c_while_the_units_load_leaves_no_extracted_copy(tmp_path, built_fm
             raise KeyboardInterrupt  # Ctrl-C while the second unit loads
         loaded.append(FmuUnit(path, instance_name=instance_name))
         return loaded[-1]
+    from orchestrator import fmi
+
+    monkeypatch.setattr(fmi, "_EXTRACTED", {})  # this test's own registry of shared copies
     with pytest.raises(KeyboardInterrupt):
         System(load_config(scenario).units, factory)
+    # the unit that was up keeps its copy for the process's later instances (orchestrator.fmi:
+    # one copy per FMU and process, removed when the process ends); nothing else is left
+    assert sorted((tmp_path / "tmp").iterdir()) == sorted(Path(p) for p in fmi._EXTRACTED.values())
+    fmi._remove_extracted()  # what the process's exit does
     assert list((tmp_path / "tmp").iterdir()) == []
 
 
