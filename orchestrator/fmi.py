@@ -103,6 +103,48 @@ def _remove_extracted() -> None:
 atexit.register(_remove_extracted)
 
 
+#: Shared library path -> our own handle on a loaded pythonfmu FMU binary (one per extracted copy).
+#: pythonfmu 0.7's binary keeps its Python-thread helper in a static ``std::shared_ptr<PyState>``
+#: and, in an ``__attribute__((destructor))`` function, resets it (``finalizePythonInterpreter``).
+#: The library is never unloaded in this process (its C++ STB_GNU_UNIQUE symbols make dlclose a
+#: no-op), so both run at process exit, in the wrong order: exit() first runs the static
+#: shared_ptr's destructor (a __cxa_atexit handler), which frees the PyState and its control
+#: block but leaves the pointers in place, then _dl_fini runs the destructor function, whose
+#: ``pyState = nullptr`` releases that freed control block a second time. The write into freed
+#: memory corrupts malloc's free lists, and a later free at exit (libgfortran's, for one) aborts
+#: with "corrupted double-linked list", or does not, depending on the heap's layout (valgrind:
+#: "Invalid read of size 4 at finalizePythonInterpreter ... 8 bytes inside a block of size 128
+#: free'd ... by __run_exit_handlers", the block allocated by pythonfmu::createInstance). So,
+#: before the interpreter finalises (an atexit handler, which runs before exit()'s C handlers), we
+#: call the library's own ``finalizePythonInterpreter`` once: the shared_ptr is then empty, and
+#: neither the static destructor nor the destructor function touches freed memory. Our handle
+#: keeps the library loaded until then (fmpy's freeInstance dlcloses its own handle).
+_PYTHONFMU_LIBRARIES: dict[str, ctypes.CDLL] = {}
+
+
+def hold_pythonfmu_library(path: str) -> None:
+    """Keep a handle on the FMU binary ``path`` if it is a pythonfmu one (see above)."""
+    if path in _PYTHONFMU_LIBRARIES:
+        return
+    library = ctypes.CDLL(path)
+    try:
+        library.finalizePythonInterpreter
+    except AttributeError:  # not built by pythonfmu: nothing to do
+        return
+    library.finalizePythonInterpreter.restype = None
+    library.finalizePythonInterpreter.argtypes = []
+    _PYTHONFMU_LIBRARIES[path] = library
+
+
+def _finalize_pythonfmu_libraries() -> None:
+    for library in _PYTHONFMU_LIBRARIES.values():
+        library.finalizePythonInterpreter()  # empties pythonfmu's static pyState (joins its helper thread)
+    # the handles stay: the libraries must not be unloaded before the process exits
+
+
+atexit.register(_finalize_pythonfmu_libraries)
+
+
 class FmuUnit:
     def __init__(self, path: Path | str, instance_name: str | None = None):
         """Load and instantiate the FMU. A missing file is a FileNotFoundError, any other unusable
@@ -156,6 +198,7 @@ class FmuUnit:
                                  instanceName=self.name)
         finally:
             os.chdir(cwd)  # fmpy changes into the binaries folder and, if loading fails, stays there
+        hold_pythonfmu_library(self.fmu.dll._name)  # before the first fmi2Instantiate (see _PYTHONFMU_LIBRARIES)
         self._call(self.fmu.instantiate, "instantiate", callbacks=callbacks, loggingOn=True)
         self._component = self.fmu.component
         # fmpy's wrappers (fmu.fmi2SetReal ...) add a Python call and a status check per call; the
