@@ -2,11 +2,8 @@
 from __future__ import annotations
 
 import argparse
-import atexit
 import math
-import os
 import sys
-import traceback
 from pathlib import Path
 
 DEFAULT_FMU_DIR = Path("fmus")
@@ -257,42 +254,5 @@ def main(argv: list[str] | None = None) -> int:
     return args.func(args)
 
 
-def end_process(code: int) -> None:
-    """End this process with exit status ``code``: flush the console streams, run the exit
-    handlers (the removal of extracted FMU copies, temporary folders, dask's and logging's own),
-    then leave without the interpreter's finalization. Tearing down the interpreter after
-    pythonfmu's libraries have run (many FMU instances in one process) can abort with a corrupted
-    heap after every result is written (seen at about one process in three at the end of the
-    200-cycle life-cycle test, never during its cycles); a run whose results are complete must
-    not end with a crash status for that."""
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    atexit._run_exitfuncs()
-    os._exit(code)
-
-
-def console() -> None:
-    """The ``orchestrator`` command: :func:`main`, ended by :func:`end_process`."""
-    try:
-        code = main()
-    except SystemExit as exc:  # argparse's usage errors and --help
-        code = exc.code
-    except KeyboardInterrupt:
-        print("orchestrator: interrupted", file=sys.stderr)
-        code = 130
-    except BaseException:
-        traceback.print_exc()
-        code = 1
-    if code is None:
-        code = 0
-    elif not isinstance(code, int):
-        print(code, file=sys.stderr)
-        code = 1
-    end_process(code)
-
-
 if __name__ == "__main__":
-    console()
+    sys.exit(main())

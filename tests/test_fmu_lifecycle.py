@@ -5,7 +5,9 @@ the process's memory; the instances share one extracted copy of the FMU (orchest
 library loaded per FMU and process), which is gone from the temp folder when the process ends.
 
 Each unit runs in a child process so that a native crash fails this test with its signal instead
-of killing the pytest run."""
+of killing the pytest run. An abort at the child's exit counts too: pythonfmu's binary
+released its static PyState twice at process exit (about one child in three in a full test
+session) until orchestrator.fmi emptied it first (see _PYTHONFMU_LIBRARIES)."""
 from __future__ import annotations
 
 import os
@@ -40,8 +42,6 @@ CHILD = textwrap.dedent("""
             marks[n + 1] = rss_mb()
     left = set(glob.glob(os.path.join(tempfile.gettempdir(), "*"))) - before
     print(f"rss20={marks[20]:.1f} rss{cycles}={marks[cycles]:.1f} left={len(left)}")
-    from orchestrator.cli import end_process
-    end_process(0)  # as the orchestrator command ends (see end_process)
 """)
 
 
