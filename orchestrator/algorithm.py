@@ -11,13 +11,14 @@ are used) and observers (see each completed step, may ask to stop): see orchestr
 """
 from __future__ import annotations
 
+import dataclasses
 import time as wallclock
 from typing import Iterable, Protocol
 
 import numpy as np
 
 from orchestrator.fmi import FmuError
-from orchestrator.observers import Divergence, Stop
+from orchestrator.observers import Divergence, Stop, interrupted
 
 
 class Unit(Protocol):
@@ -78,7 +79,7 @@ def simulate(algorithm: ZhaiSequence, n_steps: int, sources: Iterable = (), obse
     except (Divergence, FmuError) as exc:
         status, message = "diverged", str(exc)
     except KeyboardInterrupt:  # Ctrl-C outside the FMUs' code: keep what was recorded
-        status, message = "interrupted", f"interrupted by the user at step {n} (t = {n * h:.6g} s)"
+        status, message = dataclasses.astuple(interrupted(n, n * h))
     finally:
         for obs in observers:
             obs.finish()

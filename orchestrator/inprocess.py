@@ -40,6 +40,17 @@ class _Description:
     description: str
 
 
+def slave_class(fmu_path: Path | str) -> type:
+    """The installed slave class that the FMU's build record names (its module's slave class)."""
+    with zipfile.ZipFile(fmu_path) as zf:
+        info = json.loads(zf.read(BUILD_INFO))
+    module = importlib.import_module(info["slave_module"])
+    from pythonfmu import Fmi2Slave
+
+    return next(obj for obj in vars(module).values()
+                if isinstance(obj, type) and issubclass(obj, Fmi2Slave) and obj is not Fmi2Slave)
+
+
 class InProcessUnit:
     def __init__(self, fmu_path: Path | str, instance_name: str | None = None):
         self.path = Path(fmu_path)
@@ -50,11 +61,7 @@ class InProcessUnit:
             for item in zf.namelist():  # every resource: design, parameters, the shipped modal analysis
                 if item.startswith("resources/") and not item.endswith("/") and item != BUILD_INFO:
                     (self._resources / Path(item).name).write_bytes(zf.read(item))
-        module = importlib.import_module(info["slave_module"])
-        from pythonfmu import Fmi2Slave
-
-        cls = next(obj for obj in vars(module).values()
-                   if isinstance(obj, type) and issubclass(obj, Fmi2Slave) and obj is not Fmi2Slave)
+        cls = slave_class(self.path)
         try:
             self.slave = cls(instance_name=self.name, resources=str(self._resources))
         except Exception as exc:  # as through FMI: a unit that cannot start is an FMU error naming it

@@ -92,10 +92,14 @@ class DivergenceGuard(Observer):
     def step_complete(self, n, t, values):
         bad = first_bad_value(values, self.bounded, self.bound)
         if bad >= 0:
-            name = self.system.names[bad]
-            raise Divergence(f"diverged at step {n} (t = {t:.6g} s): unit {self.system.owner[name]}, "
-                             f"variable {name} = {float(values[bad])!r}")
+            raise self.divergence(n, t, values, bad)
         return None
+
+    def divergence(self, n: int, t: float, values: np.ndarray, bad: int) -> Divergence:
+        """The error for value ``bad`` (an index into ``values``) found at step ``n``, time ``t``."""
+        name = self.system.names[bad]
+        return Divergence(f"diverged at step {n} (t = {t:.6g} s): unit {self.system.owner[name]}, "
+                          f"variable {name} = {float(values[bad])!r}")
 
 
 class GroundInput:
@@ -108,22 +112,38 @@ class GroundInput:
         self.n = lateral.shape[0]
 
     def set_inputs(self, n: int, t: float, values: np.ndarray) -> None:
-        if n < self.n:
-            values[self.iy] = self.lateral[n]
-            values[self.iz] = self.vertical[n]
-        else:
-            values[self.iy] = values[self.iz] = 0.0
+        set_ground(values, n, self.lateral, self.vertical, self.iy, self.iz)
+
+
+@numba.njit(cache=True)
+def set_ground(values, n, lateral, vertical, iy, iz):
+    """The ground accelerations at step ``n`` into ``values[iy]``, ``values[iz]`` (m/s2): samples
+    ``n`` of ``lateral``, ``vertical``, zero past their end."""
+    if n < lateral.shape[0]:
+        values[iy] = lateral[n]
+        values[iz] = vertical[n]
+    else:
+        values[iy] = 0.0
+        values[iz] = 0.0
 
 
 class LeaveBridge(Observer):
     """Stops the run once the last wheelset is past ``x_end`` (m along the line)."""
+
+    STOP = Stop("completed", "the car left the bridge")
 
     def __init__(self, system, x_end: float):
         self.i = system.index[f"ws{WHEELSETS[-1]}.x"]
         self.x_end = x_end
 
     def step_complete(self, n, t, values):
-        return Stop("completed", "the car left the bridge") if values[self.i] > self.x_end else None
+        return self.STOP if left_bridge(values, self.i, self.x_end) else None
+
+
+@numba.njit(cache=True)
+def left_bridge(values, i, x_end):
+    """Whether the last wheelset, at ``values[i]`` (m along the line), is past ``x_end`` (m)."""
+    return values[i] > x_end
 
 
 class StopAtDerailment(Observer):
@@ -134,9 +154,22 @@ class StopAtDerailment(Observer):
         self.criteria = criteria
 
     def step_complete(self, n, t, values):
+        return self.stop() if derailed(self.criteria.verdict_mask, self.criteria.first_time) else None
+
+    def stop(self) -> Stop:
+        """The stop at the derailment the criteria have found."""
         v = self.criteria.verdict()
-        return Stop("completed", f"stopped at the derailment ({v.criterion}, {v.wheel}, t = {v.time:.6g} s)") \
-            if v.derailed else None
+        return Stop("completed", f"stopped at the derailment ({v.criterion}, {v.wheel}, t = {v.time:.6g} s)")
+
+
+@numba.njit(cache=True)
+def derailed(verdict_mask, first_time):
+    """Whether a verdict criterion (``verdict_mask``, CriteriaRecorder.verdict_mask) has been
+    exceeded (``first_time``, CriteriaRecorder.first_time: -1 while not)."""
+    for c in range(verdict_mask.shape[0]):
+        if verdict_mask[c] and first_time[c] >= 0.0:
+            return True
+    return False
 
 
 class Interrupt(Observer):
@@ -149,8 +182,13 @@ class Interrupt(Observer):
     def step_complete(self, n, t, values):
         if not self.flag:
             return None
-        who = "SIGTERM" if self.flag[0] == signal.SIGTERM else "the user"
-        return Stop("interrupted", f"interrupted by {who} at step {n} (t = {t:.6g} s)")
+        return interrupted(n, t, "SIGTERM" if self.flag[0] == signal.SIGTERM else "the user")
+
+
+def interrupted(n: int, t: float, who: str = "the user") -> Stop:
+    """The stop of a run interrupted by ``who`` (a Ctrl-C: "the user"; "SIGTERM") after step ``n``
+    at time ``t`` (s)."""
+    return Stop("interrupted", f"interrupted by {who} at step {n} (t = {t:.6g} s)")
 
 
 class Progress(Observer):
@@ -270,6 +308,19 @@ def update_deck_peaks(values, deck_i, ground_i, monitor_i, first_time, freeze_ma
             peaks[1, 2] = abs(mz - gz)
 
 
+@numba.njit(cache=True)
+def update_recorder(arrays, values, t):
+    """One step of the criteria recorder: :func:`update_criteria` and :func:`update_deck_peaks`
+    with the values at ``t`` (s); ``arrays``: CriteriaRecorder.arrays. Returns the first wheel
+    with a non-finite input, or -1."""
+    (wheel_i, deck_i, ground_i, p0, limits, freeze_mask, peak, peak_time, first_time, first_where, acc, fz_max,
+     monitor_i, deck_peaks) = arrays
+    bad = update_criteria(values, wheel_i, deck_i, ground_i, p0, limits, freeze_mask, peak, peak_time, first_time,
+                          first_where, acc, fz_max, t)
+    update_deck_peaks(values, deck_i, ground_i, monitor_i, first_time, freeze_mask, deck_peaks)
+    return bad
+
+
 @dataclass
 class Verdict:
     derailed: bool
@@ -338,14 +389,16 @@ class CriteriaRecorder(Observer):
         reading)."""
         return self.acc[ACC_PDA_BEFORE]
 
+    @property
+    def arrays(self) -> tuple:
+        """The recorder's index tables, limits and peaks, as :func:`update_recorder` takes them."""
+        return (self.wheel_i, self.deck_i, self.ground_i, self.p0, self.limits, self.freeze_mask, self.peak,
+                self.peak_time, self.first_time, self.first_where, self.acc, self.fz_max, self.monitor_i,
+                self.deck_peaks_before)
+
     def update(self, values: np.ndarray, t: float) -> int:
         """Take the values at ``t``; returns the first wheel with a non-finite input, or -1."""
-        bad = update_criteria(values, self.wheel_i, self.deck_i, self.ground_i, self.p0, self.limits,
-                              self.freeze_mask, self.peak, self.peak_time, self.first_time, self.first_where,
-                              self.acc, self.fz_max, t)
-        update_deck_peaks(values, self.deck_i, self.ground_i, self.monitor_i, self.first_time,
-                          self.freeze_mask, self.deck_peaks_before)
-        return bad
+        return update_recorder(self.arrays, values, t)
 
     def step_complete(self, n, t, values):
         if n > 0:  # the criteria are taken from the first step on (t = 0 is the static start)
@@ -391,11 +444,7 @@ class HistoryRecorder(Observer):
         return n_steps // every + 2
 
     def record(self, step: int, t: float, values: np.ndarray) -> None:
-        if step % self.every == 0 and self.count < self.rows.shape[0]:
-            row = self.rows[self.count]
-            row[0] = t
-            row[1:] = values
-            self.count += 1
+        self.count = record_row(self.rows, self.count, self.every, step, t, values)
 
     def step_complete(self, n, t, values):
         self.record(n, t, values)
@@ -406,3 +455,15 @@ class HistoryRecorder(Observer):
 
     def column(self, name: str) -> np.ndarray:
         return self.rows[:self.count, self.names.index(name)]
+
+
+@numba.njit(cache=True)
+def record_row(rows, count, every, step, t, values):
+    """Row ``count`` of ``rows`` set to (t, values) if ``step`` is a multiple of ``every`` and a
+    row is left; returns the rows filled."""
+    if step % every == 0 and count < rows.shape[0]:
+        rows[count, 0] = t
+        for i in range(values.shape[0]):
+            rows[count, 1 + i] = values[i]
+        return count + 1
+    return count

@@ -9,7 +9,9 @@ run gives the same values bitwise). That holds only for an FMU whose whole conte
 installed package builds (orchestrator.build.content_problem: the slave script, pythonfmu's files
 and binaries and the resources, not only the build record): a foreign FMU, one built from other
 sources than those installed, or one whose content was changed after its build always runs
-through FMI, and the summary says which transport each unit used and why.
+through FMI, and the summary says which transport each unit used and why. The compiled transport
+further needs the unit's slave class to have a compiled step (orchestrator/compiled_units.py);
+a unit of another class runs through FMI, and the summary says so.
 """
 from __future__ import annotations
 
@@ -40,6 +42,11 @@ def unit_factory(transport: str):
     def make(path, instance_name=None):
         native = transport in ("in-process", "compiled")
         why = in_process_problem(path) if native else None
+        if transport == "compiled" and why is None:
+            from orchestrator.compiled_units import compiled_problem  # the slave classes, only for this transport
+            from orchestrator.inprocess import slave_class
+
+            why = compiled_problem(slave_class(path))
         if native and why is None:
             from orchestrator.inprocess import InProcessUnit
 

@@ -78,7 +78,7 @@ def test_non_finite_value_in_a_unit_is_an_fmu_failure_naming_it(built_fmus):
     for transport in ("in-process", "compiled"):
         master = Master(dataclasses.replace(cfg, transport=transport), stop_time=0.1)
         try:
-            master.system.units["vehicle"].slave._kernel_args[4][:] = np.nan   # 1 / mass of every DOF
+            master.system.units["vehicle"].slave.unit_state.model[4][:] = np.nan   # 1 / mass of every DOF
             _, _, info = master.run(progress=False)
         finally:
             master.close()

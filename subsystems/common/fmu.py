@@ -186,19 +186,47 @@ def end_initialisation(slave: Any) -> None:
 
 def setup_slave_io(slave: Any, table: VariableTable) -> None:
     """The state every quakerail slave shares, set up in its __init__: the variable table
-    registered, the input and output value-reference ranges with their numpy buffers, and the
-    step bookkeeping used by :func:`fixed_step`."""
+    registered, the value-reference ranges of its inputs, of the outputs FMI checks for finite
+    values (group "outputs") and of all its outputs (``_published``, contiguous: the "outputs"
+    group, then any other output group), the step bookkeeping used by :func:`fixed_step`, and
+    ``unit_state``, the unit state its step works on (subsystems/common/unit.py; None until the
+    slave builds it in initialisation)."""
     slave.table = table
     register_table(slave, table)
     slave._inputs = table.group_slice("inputs")
     slave._outputs = table.group_slice("outputs")
-    slave._input_buffer = np.zeros(slave._inputs.stop - slave._inputs.start)
-    slave._output_buffer = np.zeros(slave._outputs.stop - slave._outputs.start)
+    outputs = [i for i, v in enumerate(table.variables) if v.causality == "output"]
+    if outputs != list(range(slave._outputs.start, slave._outputs.start + len(outputs))):
+        raise ValueError("the outputs must be contiguous and start with the group 'outputs'")
+    slave._published = slice(outputs[0], outputs[-1] + 1)
     slave._start_time = 0.0
     slave._step_size = 0.0
-    slave._n = 0
     slave._past_init = False
     slave._fixed_refs = frozenset(i for i, v in enumerate(table.variables) if v.causality == PARAMETER)
+    slave.unit_state = None
+
+
+def steps_done(slave: Any) -> int:
+    """Steps the slave's unit has done since its initialisation."""
+    return 0 if slave.unit_state is None else int(slave.unit_state.steps[0])
+
+
+def load_inputs(slave: Any) -> None:
+    """Copy the slave's input variables into its unit state's ``inputs``."""
+    slave.unit_state.inputs[:] = slave._values[slave._inputs]
+
+
+def store_outputs(slave: Any) -> None:
+    """Publish the unit state's ``outputs`` as the slave's output variables."""
+    slave._values[slave._published] = slave.unit_state.outputs.tolist()
+
+
+def store_unit_state(slave: Any) -> None:
+    """Publish the unit state's ``inputs`` and ``outputs`` as the slave's input and output
+    variables: what the slave's variables hold after its own doStep, for a unit stepped through
+    its state by another caller (the compiled transport)."""
+    slave._values[slave._inputs] = slave.unit_state.inputs.tolist()
+    store_outputs(slave)
 
 
 def setup_experiment(self: Any, start_time: float, stop_time: float | None = None,
@@ -225,7 +253,7 @@ def fixed_step(slave: Any, unit: str, step_size: float) -> bool:
     (and a first step that is not a finite time > 0)."""
     if not positive_step(slave, unit, step_size):
         return False
-    if slave._n == 0:
+    if steps_done(slave) == 0:
         slave._step_size = step_size
         return True
     if abs(step_size - slave._step_size) > 1e-12 * slave._step_size:
@@ -235,22 +263,14 @@ def fixed_step(slave: Any, unit: str, step_size: float) -> bool:
     return True
 
 
-def outputs_finite(slave: Any, unit: str, time: float) -> bool:
-    """True if every output is finite; else log the first non-finite one with time and step."""
-    out = slave._values[slave._outputs]
-    if math.isfinite(sum(out)):
+def outputs_finite(slave: Any, unit: str, time: float, bad: int) -> bool:
+    """True if the step left every output of the group "outputs" finite (``bad``, what the unit's
+    step returned, is -1); else log the first non-finite one, ``bad``, with time and step."""
+    if bad < 0:
         return True
-    name = first_nonfinite(out, slave.table.names("outputs")) or "?"
-    slave.log(f"{unit}: non-finite {name} at t = {time:.6g} s (step {slave._n})", Fmi2Status.error)
+    name = slave.table.names("outputs")[bad]
+    slave.log(f"{unit}: non-finite {name} at t = {time:.6g} s (step {steps_done(slave)})", Fmi2Status.error)
     return False
-
-
-def first_nonfinite(values: Sequence[float], names: Sequence[str]) -> str | None:
-    """Name of the first non-finite value, or None."""
-    for name, x in zip(names, values):
-        if not math.isfinite(x):
-            return name
-    return None
 
 
 def replace_start(variables: Sequence[FmuVariable], starts: dict[str, float]) -> list[FmuVariable]:

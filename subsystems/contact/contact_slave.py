@@ -1,5 +1,6 @@
 """FMU adapter of the wheel-rail contact (role: contact). It holds no physics: it copies the
-inputs into an array, calls the contact kernel and exposes the outputs.
+inputs into its unit state (subsystems/contact/unit.py), calls the unit's step and exposes the
+outputs.
 
 Each doStep computes the wheel-rail forces from the kinematics currently set on its inputs
 (docs/interface.md, The step sequence), and so does any getReal after new inputs were set, in
@@ -29,8 +30,8 @@ from pythonfmu.enums import Fmi2Status
 
 from subsystems.common import fmu
 from subsystems.common.params import ParameterError, from_mapping
-from subsystems.contact import kernels
-from subsystems.contact.model import Evaluator, build_contact_model
+from subsystems.contact import kernels, unit
+from subsystems.contact.model import build_contact_model
 from subsystems.contact.parameters import (RAIL_CODES, WHEEL_CODES, ContactParameters, code_of,
                                            load_contact_parameters, load_profile_choice, name_of)
 from subsystems.contact.profiles import ProfileError
@@ -97,8 +98,6 @@ class Contact(Fmi2Slave):
         super().__init__(**kwargs)
         fmu.setup_slave_io(self, VARIABLES)
         self._calculated = self.table.group_slice("calculated")
-        self._extra = self.table.group_slice("extra")
-        self._evaluator = None
         self._built_for = None  # parameter values the model was built with
         self._initialised = False
         self._stepping = False  # past exitInitializationMode: the tangential states move only in doStep
@@ -118,7 +117,7 @@ class Contact(Fmi2Slave):
         """Build (or, while parameters may still change, rebuild) the model from the parameters."""
         names = self.table.names("parameters") + self.table.names("profiles")
         current = tuple(self._parameter(n) for n in names)
-        if self._evaluator is not None and (self._initialised or current == self._built_for):
+        if self.unit_state is not None and (self._initialised or current == self._built_for):
             return
         try:
             params = from_mapping(ContactParameters, {n: self._parameter(n) for n in self.table.names("parameters")},
@@ -130,28 +129,27 @@ class Contact(Fmi2Slave):
         except (ParameterError, ProfileError) as exc:
             self.log(f"contact: {exc}", Fmi2Status.error)
             raise
-        self._evaluator = Evaluator(model)
+        self.unit_state = unit.make_state(model)
         self._built_for = current
         self._values[self._calculated] = [float(model.kernel_params[kernels.P_RSPIN])]
 
-    def _compute(self, step: float = 0.0, advance: bool = False) -> None:
+    def _compute(self) -> None:
+        """The outputs for the inputs set, between steps: the tangential states read as they stand
+        or, in initialisation, set to steady rolling under the kinematics set (a car that starts
+        rolling starts in steady rolling, as the kinematic creepages would have it)."""
         if not self._initialised:
             self._ensure_model()
-        buf = self._input_buffer
-        buf[:] = self._values[self._inputs]
-        ev = self._evaluator
-        # initialisation: the tangential states in steady rolling under the kinematics set (a car
-        # that starts rolling starts in steady rolling, as the kinematic creepages would have it)
-        mode = kernels.STATE_ADVANCE if advance else kernels.STATE_READ if self._stepping else kernels.STATE_STEADY
-        ev.step(buf, self._output_buffer, step, mode)
-        self._values[self._outputs] = self._output_buffer.tolist()
-        self._values[self._extra] = ev.extra.ravel().tolist()
+        fmu.load_inputs(self)
+        unit.evaluate(self.unit_state, 0.0, kernels.STATE_READ if self._stepping else kernels.STATE_STEADY)
+        fmu.store_outputs(self)
         self._stale = False
 
     # -- stepping ---------------------------------------------------------------------------
     def do_step(self, current_time, step_size):
         if not fmu.positive_step(self, "contact", step_size):
             return False
-        self._compute(step_size, advance=True)
-        self._n += 1
-        return fmu.outputs_finite(self, "contact", current_time + step_size)
+        fmu.load_inputs(self)
+        bad = unit.step(self.unit_state, current_time, step_size)
+        fmu.store_outputs(self)
+        self._stale = False
+        return fmu.outputs_finite(self, "contact", current_time + step_size, bad)

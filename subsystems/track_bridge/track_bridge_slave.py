@@ -1,6 +1,6 @@
 """FMU adapter of the track-bridge unit (role: track_bridge). It holds no physics: it reads its
-span design from ``resources/design.toml``, copies inputs into an array, calls the step kernel
-and exposes the outputs.
+span design from ``resources/design.toml``, copies inputs into its unit state
+(subsystems/track_bridge/unit.py), calls the unit's step and exposes the outputs.
 
 One FMU per design file in ``subsystems/track_bridge/designs/`` (built by ``orchestrator build``):
 fmus/track_bridge.fmu (the paper's bridge), fmus/track_bridge_24m.fmu, fmus/track_bridge_ground.fmu.
@@ -23,8 +23,8 @@ from subsystems.common.params import ParameterError, check_value
 from subsystems.interface import role_variables
 from subsystems.interface import WHEELS
 from subsystems.track_bridge import irregularity_parameters as irr
-from subsystems.track_bridge.kernels import (N_WHEELSETS, accelerations, add_irregularity, empty_state, pack_outputs,
-                                             track_bridge_step)
+from subsystems.track_bridge import unit
+from subsystems.track_bridge.kernels import N_WHEELSETS, accelerations
 from subsystems.track_bridge.model import TrackBridgeModel, build_model, scratch
 from subsystems.track_bridge.parameters import Design, load_design
 
@@ -263,14 +263,15 @@ class TrackBridge(Fmi2Slave):
         """Static part: at rest (V = 0), and with static_start = 1 in equilibrium A(X) = 0 under the
         current inputs (forces Fy, Fz at the wheelset positions, ground accelerations)."""
         model = self._model
-        self._x, self._v, self._a, self._a_prev = empty_state(model.n_modes)
-        self._input_buffer[:] = self._values[self._inputs]
+        u = self.unit_state = unit.make_state(model.n_modes, self._kernel_args, self._rows, self._deck, self._monitor,
+                                              self._irregularity_args)
+        fmu.load_inputs(self)
         if self._parameter("static_start") >= 0.5:
-            self._x[:] = self._equilibrium_state(self._input_buffer)
+            u.x[:] = self._equilibrium_state(u.inputs)
         # A_0 and the deck forms beneath the wheelsets, so that the initial outputs are complete
-        accelerations(self._x, self._v, self._input_buffer, *self._kernel_args, self._rows, self._deck, self._a)
-        self._n = 0
-        self._publish(0.0)
+        accelerations(u.x, u.v, u.inputs, *u.model, u.rows, u.deck, u.a)
+        unit.publish(u, 0.0)
+        fmu.store_outputs(self)
 
     def _equilibrium_state(self, inputs: np.ndarray) -> np.ndarray:
         """X with A(X, V = 0, inputs) = 0 (as model.static_equilibrium). A is affine in X with a
@@ -294,23 +295,11 @@ class TrackBridge(Fmi2Slave):
             self._equilibrium = (positions, lu_factor(matrix))
         return lu_solve(self._equilibrium[1], -b)
 
-    def _publish(self, h_ahead: float) -> None:
-        """The outputs of the current state; ``h_ahead``: time from the inputs' positions to the
-        outputs (the step after a step, 0 in initialisation), where the irregularity is taken."""
-        pack_outputs(self._x, self._v, self._a, self._input_buffer, self._rows, self._monitor, self._output_buffer)
-        samples, slopes, x0, dx, enabled = self._irregularity_args
-        if enabled:  # off: the outputs are exactly the kernel's
-            add_irregularity(self._output_buffer, self._input_buffer, h_ahead, samples, slopes, x0, dx)
-        self._values[self._outputs] = self._output_buffer.tolist()
-
     # -- stepping ---------------------------------------------------------------------------
     def do_step(self, current_time, step_size):
         if not fmu.fixed_step(self, "track_bridge", step_size):
             return False
-        buf = self._input_buffer
-        buf[:] = self._values[self._inputs]
-        track_bridge_step(self._x, self._v, self._a, self._a_prev, buf, step_size, self._n == 0,
-                          *self._kernel_args, self._rows, self._deck)
-        self._n += 1
-        self._publish(step_size)
-        return fmu.outputs_finite(self, "track_bridge", current_time + step_size)
+        fmu.load_inputs(self)
+        bad = unit.step(self.unit_state, current_time, step_size)
+        fmu.store_outputs(self)
+        return fmu.outputs_finite(self, "track_bridge", current_time + step_size, bad)

@@ -1,5 +1,5 @@
 """FMU adapter of the 31-DOF railway car (role: vehicle). It holds no physics: it copies inputs
-into arrays, calls the step kernel and exposes the outputs.
+into its unit state (subsystems/vehicle/unit.py), calls the unit's step and exposes the outputs.
 
 Built into ``fmus/vehicle.fmu`` by ``orchestrator build``; the FMU imports the installed
 ``subsystems`` package, so it runs in the Python environment where quakerail is installed.
@@ -13,7 +13,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from subsystems.common import fmu
 from subsystems.common.params import check_value, from_mapping
 from subsystems.interface import WHEELS, role_variables
-from subsystems.vehicle.kernels import pack_outputs, vehicle_step
+from subsystems.vehicle import unit
 from subsystems.vehicle.model import build_model, initial_state
 from subsystems.vehicle.parameters import VehicleParameters, load_vehicle_parameters
 
@@ -150,30 +150,22 @@ class Vehicle(Fmi2Slave):
                                for j in range(1, 5)])
         wheelset_roll = np.array([check_value(f"ws{j}.roll0", self._parameter(f"ws{j}.roll0"), "finite", where)
                                   for j in range(1, 5)])
-        self._x, loads = initial_state(self._model, wheelset_z, wheelset_roll)
-        self._v = np.zeros_like(self._x)
-        self._a = np.zeros_like(self._x)
-        self._a_prev = np.zeros_like(self._x)
+        x, loads = initial_state(self._model, wheelset_z, wheelset_roll)
         self._yaw_damper_force[:] = 0.0  # at rest: the yaw dampers carry no force
-        self._n = 0
+        self.unit_state = unit.make_state(self._model, self._kernel_args, x, self._inputs.stop - self._inputs.start,
+                                          self._outputs.stop - self._outputs.start, self._x0, self._speed,
+                                          self._start_time)
         self._values[self._static] = loads[2::3].tolist()
-        self._publish(self._start_time)
-
-    def _publish(self, time: float) -> None:
-        ag = self._values[self._inputs.start:self._inputs.start + 2]
-        pack_outputs(self._x, self._v, self._a, ag[0], ag[1], self._x0 + self._speed * (time - self._start_time),
-                     self._speed, self._model.wheelset_offsets, self._output_buffer)
-        self._values[self._outputs] = self._output_buffer.tolist()
+        fmu.load_inputs(self)
+        unit.publish(self.unit_state, self._start_time)
+        fmu.store_outputs(self)
 
     # -- stepping ---------------------------------------------------------------------------
     def do_step(self, current_time, step_size):
         if not fmu.fixed_step(self, "vehicle", step_size):
             return False
-        buf = self._input_buffer
-        buf[:] = self._values[self._inputs]
-        vehicle_step(self._x, self._v, self._a, self._a_prev, buf[2:], buf[0], buf[1], step_size, self._n == 0,
-                     *self._kernel_args)
-        self._n += 1
-        self._publish(current_time + step_size)
-        return fmu.outputs_finite(self, "vehicle", current_time + step_size)
+        fmu.load_inputs(self)
+        bad = unit.step(self.unit_state, current_time, step_size)
+        fmu.store_outputs(self)
+        return fmu.outputs_finite(self, "vehicle", current_time + step_size, bad)
 

@@ -1,0 +1,40 @@
+"""What every quakerail unit's step looks like, for its FMU slave and for any other caller.
+
+Each unit package (subsystems/vehicle, subsystems/track_bridge, subsystems/contact) has a module
+``unit`` with
+
+- a *unit state*, a ``typing.NamedTuple`` of numpy arrays, floats and tuples of them (numba takes
+  it as one argument), holding everything a step reads or writes: ``inputs`` (the FMU's inputs in
+  value-reference order), ``outputs`` (all its outputs in value-reference order), ``steps`` (a
+  (1,) int64 array: steps done since the initialisation; 0 means the next one is the first), then
+  the unit's state arrays, model arrays, scratch and constants;
+- ``step(state, t, h) -> int``, compiled with numba: one communication step from ``t`` to
+  ``t + h`` on the inputs currently in ``state.inputs``, with the outputs at ``t + h`` written
+  into ``state.outputs``; it returns the index (into the outputs) of the first non-finite
+  output that FMI checks, or -1.
+
+The slave's ``do_step`` copies its input variables into ``state.inputs``, calls ``step`` and
+publishes ``state.outputs``; the compiled transport (orchestrator/compiled.py) gathers the inputs
+from its value vector, calls the same ``step`` and scatters the outputs. Both therefore run the
+same floating-point operations on the same arrays.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def first_nonfinite(buf, n):
+    """Index of the first non-finite value among ``buf[:n]``, or -1."""
+    for i in range(n):
+        if not math.isfinite(buf[i]):
+            return i
+    return -1
+
+
+def step_counter() -> np.ndarray:
+    """A unit state's ``steps``: (1,) int64, zero."""
+    return np.zeros(1, dtype=np.int64)

@@ -1,0 +1,71 @@
+"""The track-bridge unit's step over its explicit state (the protocol of
+subsystems/common/unit.py): what the FMU slave's doStep and the compiled transport both call."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from subsystems.common.unit import first_nonfinite, step_counter
+from subsystems.track_bridge.kernels import (N_INPUTS, N_OUTPUTS, add_irregularity, empty_state, pack_outputs,
+                                             track_bridge_step)
+
+
+class TrackBridgeState(NamedTuple):
+    """One track-bridge unit between steps (SI units; layouts: kernels module doc).
+
+    inputs (N_INPUTS,): ground accelerations, wheelset positions, wheel forces, speed, interface
+    order; outputs (N_OUTPUTS,): rail kinematics, deck beneath each wheelset, monitor point,
+    irregularity under each wheel (kernels.pack_outputs, add_irregularity); steps (1,) int64: steps
+    done; x, v (nm + 16,): modal and rail coordinates and their rates; a, a_prev (nm + 16,): the
+    accelerations of the last step and of the one before (Zhai's memory); model: the kernel's model
+    arguments (TrackBridgeModel.kernel_args); rows (4, 3, nm), deck (4, 6): the kernel's deck forms
+    beneath the wheelsets (scratch, read by pack_outputs); monitor (3, nm): deck forms at the
+    monitor point; irregularity: (samples, slopes, x0, dx, enabled) of kernels.add_irregularity
+    (irregularity_parameters.kernel_arguments).
+    """
+
+    inputs: np.ndarray
+    outputs: np.ndarray
+    steps: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    a_prev: np.ndarray
+    model: tuple
+    rows: np.ndarray
+    deck: np.ndarray
+    monitor: np.ndarray
+    irregularity: tuple
+
+
+def make_state(n_modes: int, kernel_args: tuple, rows: np.ndarray, deck: np.ndarray, monitor: np.ndarray,
+               irregularity: tuple) -> TrackBridgeState:
+    """A state at rest, undeformed, with zero steps done."""
+    samples, slopes, x0, dx, enabled = irregularity
+    return TrackBridgeState(np.zeros(N_INPUTS), np.zeros(N_OUTPUTS), step_counter(), *empty_state(n_modes),
+                            tuple(kernel_args), rows, deck, monitor,
+                            (np.ascontiguousarray(samples, dtype=np.float64), np.ascontiguousarray(slopes, dtype=np.float64),
+                             float(x0), float(dx), bool(enabled)))
+
+
+@numba.njit(cache=True)
+def publish(u, h_ahead):
+    """The outputs of the current state into ``u.outputs``; ``h_ahead``: time from the inputs'
+    positions to the outputs (the step after a step, 0 in initialisation), where the
+    irregularity is taken."""
+    pack_outputs(u.x, u.v, u.a, u.inputs, u.rows, u.monitor, u.outputs)
+    samples, slopes, x0, dx, enabled = u.irregularity
+    if enabled:  # off: the outputs are exactly the kernel's
+        add_irregularity(u.outputs, u.inputs, h_ahead, samples, slopes, x0, dx)
+
+
+@numba.njit(cache=True)
+def step(u, t, h):
+    """One Zhai step from ``t`` to ``t + h`` on ``u.inputs`` (kernels.track_bridge_step), the
+    outputs at ``t + h`` published; returns the first non-finite output's index, or -1."""
+    track_bridge_step(u.x, u.v, u.a, u.a_prev, u.inputs, h, u.steps[0] == 0, *u.model, u.rows, u.deck)
+    u.steps[0] += 1
+    publish(u, h)
+    return first_nonfinite(u.outputs, u.outputs.shape[0])
