@@ -9,6 +9,13 @@ The algorithm (orchestrator/algorithm.py) only steps and exchanges. Around it:
   :class:`Stop`; ``finish()`` is called once at the end, however the run ended. A new
   criterion or stopping rule is one small class and one line in the master's list.
 
+The observers the compiled transport knows (the criteria, the divergence guard, the history, the
+stop at the derailment, leaving the bridge) and the ground motion update through numba functions
+of this module over their arrays (update_recorder, first_bad_value, record_row, derailed,
+left_bridge, set_ground), which orchestrator/compiled.py calls in its loop, and word their stops
+and errors here (DivergenceGuard.divergence, StopAtDerailment.stop, LeaveBridge.STOP,
+interrupted), so both loops do and say the same.
+
 The criteria recorder follows the paper (Jin et al. 2016, section 2.4) and GB/T 5599-2019:
 wheel uplift (vertical derailment, 28 mm) and lateral wheel-rail displacement (lateral
 derailment, 94 mm) decide the verdict by default; the derailment coefficient Q/P, the unloading

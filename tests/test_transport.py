@@ -1,7 +1,8 @@
 """The in-process and compiled transports ([simulation] transport = "in-process" | "compiled")
 against the FMI path, the reference: the same scenario gives the same numbers bitwise, every
 recorded variable at every step and the summary; a foreign or stale FMU still runs through FMI,
-the compiled loop is then not used, and the summary says so."""
+the compiled loop is then not used, and the summary says so; so does a unit whose slave class has
+no compiled step."""
 from __future__ import annotations
 
 import dataclasses
@@ -13,10 +14,14 @@ import numpy as np
 import pytest
 
 from orchestrator.build import BUILD_INFO
+from orchestrator.compiled_units import compiled_step
 from orchestrator.config import load_config
 from orchestrator.master import Master
 from orchestrator.summary import summarise
 from orchestrator.transport import in_process_problem
+from subsystems.contact import contact_slave
+from subsystems.contact import unit as contact_unit
+from subsystems.contact.contact_slave import Contact
 
 REPO = Path(__file__).resolve().parent.parent
 #: summary entries that may differ between transports: timing, and how the units were reached
@@ -100,3 +105,37 @@ def test_foreign_or_stale_fmus_stay_on_fmi(built_fmus, tmp_path):
         assert described["contact"]["transport"] == "fmi (not built by quakerail)"
         assert described["vehicle"]["transport"] == ("in-process" if transport == "in-process" else
                                                      "in-process (compiled loop not used: unit(s) contact not in-process)")
+
+
+class SecondContact(Contact):
+    """A second contact slave class: the same physics as Contact, but no compiled step is
+    registered for it (orchestrator/compiled_units.py looks classes up exactly)."""
+
+
+def test_a_slave_class_without_a_compiled_step_runs_through_fmi(built_fmus, monkeypatch):
+    """The contact FMU's build record names the module whose slave class is now SecondContact: the
+    compiled transport sends that unit through FMI and says why, and the other two run in-process
+    without the compiled loop; the in-process transport needs no compiled step and keeps it."""
+    assert compiled_step(Contact) is contact_unit.step and compiled_step(SecondContact) is None
+    monkeypatch.setattr(contact_slave, "Contact", SecondContact)
+    cfg = load_config(REPO / "cosim.toml")
+    units = dict(cfg.units)
+    units["track_bridge"] = dataclasses.replace(units["track_bridge"], fmu=built_fmus["track_bridge_ground"])
+    expected = {"compiled": "fmi (slave class tests.test_transport.SecondContact has no compiled step)",
+                "in-process": "in-process"}
+    for transport, contact_transport in expected.items():
+        master = Master(dataclasses.replace(cfg, units=units, transport=transport, stop_time=1e-3))
+        try:
+            _, _, info = master.run(progress=False)
+            described = master.system.describe()
+            slave = getattr(master.system.units["contact"], "slave", None)
+        finally:
+            master.close()
+        assert info["status"] == "completed" and info["steps"] == 10
+        assert described["contact"]["transport"] == contact_transport
+        if transport == "compiled":
+            assert slave is None  # an FmuUnit: no slave object in this process
+            assert described["vehicle"]["transport"] == ("in-process (compiled loop not used: unit(s) contact not "
+                                                         "in-process)")
+        else:
+            assert type(slave) is SecondContact
