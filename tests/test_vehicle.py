@@ -91,7 +91,7 @@ def test_uniform_ground_acceleration_translates_the_whole_car(axis):
     t = n_steps * H
     expected = -a * t * t / 2
     for body, dofs in LAYOUT.items():
-        assert slave._x[dofs[axis]] == pytest.approx(expected, rel=5e-3), body
+        assert slave.unit_state.x[dofs[axis]] == pytest.approx(expected, rel=5e-3), body
 
 
 def _car_on_fixed_wheelsets():
