@@ -17,7 +17,6 @@ import math
 from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
-import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Status
 
