@@ -15,13 +15,13 @@ from subsystems.track_bridge.track_bridge_slave import TrackBridge
 from subsystems.vehicle import unit as vehicle_unit
 from subsystems.vehicle.vehicle_slave import Vehicle
 
-#: slave class -> its unit's compiled step(state, t, h) -> int
+#: slave class -> its unit's step(state, t, h) -> int
 COMPILED_STEPS: dict[type, object] = {}
 
 
 def register(slave_class: type, step) -> None:
-    """Let the compiled loop step units of ``slave_class`` with ``step`` (a numba function over
-    the slave's ``unit_state``)."""
+    """Let the compiled loop step units of ``slave_class`` with ``step``, the function the slave's
+    doStep calls on its ``unit_state`` (numba register_jitable: compiled into the loop)."""
     COMPILED_STEPS[slave_class] = step
 
 

@@ -8,15 +8,20 @@ Each unit package (subsystems/vehicle, subsystems/track_bridge, subsystems/conta
   value-reference order), ``outputs`` (all its outputs in value-reference order), ``steps`` (a
   (1,) int64 array: steps done since the initialisation; 0 means the next one is the first), then
   the unit's state arrays, model arrays, scratch and constants;
-- ``step(state, t, h) -> int``, compiled with numba: one communication step from ``t`` to
-  ``t + h`` on the inputs currently in ``state.inputs``, with the outputs at ``t + h`` written
-  into ``state.outputs``; it returns the index (into the outputs) of the first non-finite
-  output that FMI checks, or -1.
+- ``step(state, t, h) -> int``: one communication step from ``t`` to ``t + h`` on the inputs
+  currently in ``state.inputs``, with the outputs at ``t + h`` written into ``state.outputs``;
+  it returns the index (into the outputs) of the first non-finite output that FMI checks, or -1.
 
 The slave's ``do_step`` copies its input variables into ``state.inputs``, calls ``step`` and
 publishes ``state.outputs``; the compiled transport (orchestrator/compiled.py) gathers the inputs
 from its value vector, calls the same ``step`` and scatters the outputs. Both therefore run the
-same floating-point operations on the same arrays.
+same floating-point operations on the same arrays. ``step`` is a numba ``register_jitable``
+function: called from Python (the slave) it runs as Python around the unit's numba kernels, which
+get arrays and numbers only; called from the compiled loop it is compiled into it. Python floats
+and numba's (no fast-math) round alike, so both give the same bits. (The state tuple itself handed
+to a numba function by a slave under pythonfmu's wrapper corrupts the heap within the 200
+instantiate-step-free cycles of tests/test_fmu_lifecycle.py; arrays and numbers, as the kernels
+take them, do not.)
 """
 from __future__ import annotations
 

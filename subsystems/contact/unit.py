@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from subsystems.common.unit import first_nonfinite, step_counter
 from subsystems.contact import kernels
@@ -44,7 +44,7 @@ def make_state(model: ContactModel) -> ContactState:
                         np.zeros((N_WHEELS, kernels.N_SLOTS, kernels.N_STATE)), np.zeros((N_WHEELS, N_EXTRA)))
 
 
-@numba.njit(cache=True)
+@register_jitable
 def evaluate(u, h, mode):
     """The outputs for ``u.inputs`` into ``u.outputs``; ``mode`` (kernels.STATE_*): what happens to
     the tangential states: read, advanced over ``h`` s (a step), or set to steady rolling."""
@@ -52,12 +52,10 @@ def evaluate(u, h, mode):
     kin, work, kalker, diag, wheel_out = u.scratch
     contact_step(u.inputs, u.outputs[:N_OUTPUTS], p, slots, gap_min, grid, kin, work, kalker, diag, wheel_out,
                  u.tangential, h, mode, u.extra)
-    for w in range(N_WHEELS):
-        for e in range(N_EXTRA):
-            u.outputs[N_OUTPUTS + N_EXTRA * w + e] = u.extra[w, e]
+    u.outputs[N_OUTPUTS:] = u.extra.ravel()
 
 
-@numba.njit(cache=True)
+@register_jitable
 def step(u, t, h):
     """The contact forces at ``t + h`` on the kinematics in ``u.inputs`` (those predicted for
     ``t + h``), the tangential states advanced over ``h``; returns the first non-finite interface

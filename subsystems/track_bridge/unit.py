@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from subsystems.common.unit import first_nonfinite, step_counter
 from subsystems.track_bridge.kernels import (N_INPUTS, N_OUTPUTS, add_irregularity, empty_state, pack_outputs,
@@ -46,11 +46,11 @@ def make_state(n_modes: int, kernel_args: tuple, rows: np.ndarray, deck: np.ndar
     samples, slopes, x0, dx, enabled = irregularity
     return TrackBridgeState(np.zeros(N_INPUTS), np.zeros(N_OUTPUTS), step_counter(), *empty_state(n_modes),
                             tuple(kernel_args), rows, deck, monitor,
-                            (np.ascontiguousarray(samples, dtype=np.float64), np.ascontiguousarray(slopes, dtype=np.float64),
-                             float(x0), float(dx), bool(enabled)))
+                            (np.ascontiguousarray(samples, dtype=np.float64),
+                             np.ascontiguousarray(slopes, dtype=np.float64), float(x0), float(dx), bool(enabled)))
 
 
-@numba.njit(cache=True)
+@register_jitable
 def publish(u, h_ahead):
     """The outputs of the current state into ``u.outputs``; ``h_ahead``: time from the inputs'
     positions to the outputs (the step after a step, 0 in initialisation), where the
@@ -61,11 +61,11 @@ def publish(u, h_ahead):
         add_irregularity(u.outputs, u.inputs, h_ahead, samples, slopes, x0, dx)
 
 
-@numba.njit(cache=True)
+@register_jitable
 def step(u, t, h):
     """One Zhai step from ``t`` to ``t + h`` on ``u.inputs`` (kernels.track_bridge_step), the
     outputs at ``t + h`` published; returns the first non-finite output's index, or -1."""
-    track_bridge_step(u.x, u.v, u.a, u.a_prev, u.inputs, h, u.steps[0] == 0, *u.model, u.rows, u.deck)
+    track_bridge_step(u.x, u.v, u.a, u.a_prev, u.inputs, h, bool(u.steps[0] == 0), *u.model, u.rows, u.deck)
     u.steps[0] += 1
     publish(u, h)
     return first_nonfinite(u.outputs, u.outputs.shape[0])

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from subsystems.common.unit import first_nonfinite, step_counter
 from subsystems.vehicle.kernels import pack_outputs, vehicle_step
@@ -49,19 +49,19 @@ def make_state(model: VehicleModel, kernel_args: tuple, x: np.ndarray, n_inputs:
                         float(x0), float(speed), float(start_time))
 
 
-@numba.njit(cache=True)
+@register_jitable
 def publish(u, time):
     """The outputs at ``time`` (s) of the current state into ``u.outputs``."""
     pack_outputs(u.x, u.v, u.a, u.inputs[0], u.inputs[1], u.x0 + u.speed * (time - u.start_time), u.speed,
                  u.wheelset_offsets, u.outputs)
 
 
-@numba.njit(cache=True)
+@register_jitable
 def step(u, t, h):
     """One Zhai step of the car from ``t`` to ``t + h`` on ``u.inputs`` (kernels.vehicle_step), the
     outputs at ``t + h`` published; returns the first non-finite output's index, or -1."""
-    vehicle_step(u.x, u.v, u.a, u.a_prev, u.inputs[N_GROUND_INPUTS:], u.inputs[0], u.inputs[1], h, u.steps[0] == 0,
-                 *u.model)
+    vehicle_step(u.x, u.v, u.a, u.a_prev, u.inputs[N_GROUND_INPUTS:], u.inputs[0], u.inputs[1], h,
+                 bool(u.steps[0] == 0), *u.model)
     u.steps[0] += 1
     publish(u, t + h)
     return first_nonfinite(u.outputs, u.outputs.shape[0])
