@@ -144,7 +144,7 @@ class CompiledRun:
     def _unit(self, role: str) -> tuple:
         """(unit state, input index, first output index) of a unit, checked against its port."""
         port = self.system.ports[role]
-        state = self.system.units[role].slave.unit_state
+        state = self.system.units[role].slave.unit_state.as_tuple()
         if state.inputs.shape[0] != port.in_index.shape[0] or state.outputs.shape[0] != len(port.out_refs.names):
             raise FmuError(f"{self.system.units[role].path.name} (compiled): the unit state's inputs and outputs "
                            "do not match the unit's variables")

@@ -18,10 +18,13 @@ from its value vector, calls the same ``step`` and scatters the outputs. Both th
 same floating-point operations on the same arrays. ``step`` is a numba ``register_jitable``
 function: called from Python (the slave) it runs as Python around the unit's numba kernels, which
 get arrays and numbers only; called from the compiled loop it is compiled into it. Python floats
-and numba's (no fast-math) round alike, so both give the same bits. (The state tuple itself handed
-to a numba function by a slave under pythonfmu's wrapper corrupts the heap within the 200
-instantiate-step-free cycles of tests/test_fmu_lifecycle.py; arrays and numbers, as the kernels
-take them, do not.)
+and numba's (no fast-math) round alike, so both give the same bits.
+
+A slave holds its state as a :class:`HeldState`, the NamedTuple's fields as attributes on the
+same arrays; the compiled loop takes ``as_tuple()``. (A NamedTuple held by a slave that pythonfmu's
+wrapper drives, or handed by it to numba, corrupts the heap when the garbage collector frees
+instances, as the 200 instantiate-step-free cycles of tests/test_fmu_lifecycle.py do; a plain
+object over the same arrays does not.)
 """
 from __future__ import annotations
 
@@ -43,3 +46,17 @@ def first_nonfinite(buf, n):
 def step_counter() -> np.ndarray:
     """A unit state's ``steps``: (1,) int64, zero."""
     return np.zeros(1, dtype=np.int64)
+
+
+class HeldState:
+    """A unit state as its slave holds it: the fields of the unit's NamedTuple ``state`` as
+    attributes, on the same arrays (module doc: why not the tuple itself)."""
+
+    def __init__(self, state: tuple):
+        self._type = type(state)
+        for name, value in zip(state._fields, state):
+            setattr(self, name, value)
+
+    def as_tuple(self) -> tuple:
+        """The unit's NamedTuple over the same arrays, for a numba caller (the compiled loop)."""
+        return self._type(*(getattr(self, name) for name in self._type._fields))

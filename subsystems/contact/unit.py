@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from subsystems.common.unit import first_nonfinite, step_counter
+from subsystems.common.unit import HeldState, first_nonfinite, step_counter
 from subsystems.contact import kernels
 from subsystems.contact.kernels import N_EXTRA, N_OUTPUTS, N_WHEELS, STATE_ADVANCE, contact_step
 from subsystems.contact.model import ContactModel
@@ -35,13 +35,13 @@ class ContactState(NamedTuple):
     extra: np.ndarray
 
 
-def make_state(model: ContactModel) -> ContactState:
+def make_state(model: ContactModel) -> HeldState:
     """A state with zero inputs, no creep displacement and zero steps done."""
     scratch = (np.zeros(kernels.N_WHEEL_IN), np.zeros((kernels.N_SLOTS, kernels.N_FIELDS)), np.zeros(4),
                np.zeros((N_WHEELS, kernels.N_SLOTS, kernels.N_DIAG)), np.zeros(kernels.N_WHEEL_OUT))
-    return ContactState(np.zeros(kernels.N_INPUTS), np.zeros(N_OUTPUTS + N_WHEELS * N_EXTRA), step_counter(),
+    return HeldState(ContactState(np.zeros(kernels.N_INPUTS), np.zeros(N_OUTPUTS + N_WHEELS * N_EXTRA), step_counter(),
                         (model.kernel_params, *model.table_args), scratch,
-                        np.zeros((N_WHEELS, kernels.N_SLOTS, kernels.N_STATE)), np.zeros((N_WHEELS, N_EXTRA)))
+                        np.zeros((N_WHEELS, kernels.N_SLOTS, kernels.N_STATE)), np.zeros((N_WHEELS, N_EXTRA))))
 
 
 @register_jitable

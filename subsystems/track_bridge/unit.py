@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from subsystems.common.unit import first_nonfinite, step_counter
+from subsystems.common.unit import HeldState, first_nonfinite, step_counter
 from subsystems.track_bridge.kernels import (N_INPUTS, N_OUTPUTS, add_irregularity, empty_state, pack_outputs,
                                              track_bridge_step)
 
@@ -41,13 +41,13 @@ class TrackBridgeState(NamedTuple):
 
 
 def make_state(n_modes: int, kernel_args: tuple, rows: np.ndarray, deck: np.ndarray, monitor: np.ndarray,
-               irregularity: tuple) -> TrackBridgeState:
+               irregularity: tuple) -> HeldState:
     """A state at rest, undeformed, with zero steps done."""
     samples, slopes, x0, dx, enabled = irregularity
-    return TrackBridgeState(np.zeros(N_INPUTS), np.zeros(N_OUTPUTS), step_counter(), *empty_state(n_modes),
+    return HeldState(TrackBridgeState(np.zeros(N_INPUTS), np.zeros(N_OUTPUTS), step_counter(), *empty_state(n_modes),
                             tuple(kernel_args), rows, deck, monitor,
                             (np.ascontiguousarray(samples, dtype=np.float64),
-                             np.ascontiguousarray(slopes, dtype=np.float64), float(x0), float(dx), bool(enabled)))
+                             np.ascontiguousarray(slopes, dtype=np.float64), float(x0), float(dx), bool(enabled))))
 
 
 @register_jitable

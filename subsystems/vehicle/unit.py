@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from subsystems.common.unit import first_nonfinite, step_counter
+from subsystems.common.unit import HeldState, first_nonfinite, step_counter
 from subsystems.vehicle.kernels import pack_outputs, vehicle_step
 from subsystems.vehicle.model import VehicleModel
 
@@ -42,11 +42,11 @@ class VehicleState(NamedTuple):
 
 
 def make_state(model: VehicleModel, kernel_args: tuple, x: np.ndarray, n_inputs: int, n_outputs: int,
-               x0: float, speed: float, start_time: float) -> VehicleState:
+               x0: float, speed: float, start_time: float) -> HeldState:
     """A state at rest at displacement ``x`` (N_DOF,) with zero steps done."""
-    return VehicleState(np.zeros(n_inputs), np.zeros(n_outputs), step_counter(), x, np.zeros_like(x),
+    return HeldState(VehicleState(np.zeros(n_inputs), np.zeros(n_outputs), step_counter(), x, np.zeros_like(x),
                         np.zeros_like(x), np.zeros_like(x), tuple(kernel_args), model.wheelset_offsets,
-                        float(x0), float(speed), float(start_time))
+                        float(x0), float(speed), float(start_time)))
 
 
 @register_jitable
