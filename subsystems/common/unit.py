@@ -21,10 +21,11 @@ get arrays and numbers only; called from the compiled loop it is compiled into i
 and numba's (no fast-math) round alike, so both give the same bits.
 
 A slave holds its state as a :class:`HeldState`, the NamedTuple's fields as attributes on the
-same arrays; the compiled loop takes ``as_tuple()``. (A NamedTuple held by a slave that pythonfmu's
-wrapper drives, or handed by it to numba, corrupts the heap when the garbage collector frees
-instances, as the 200 instantiate-step-free cycles of tests/test_fmu_lifecycle.py do; a plain
-object over the same arrays does not.)
+same arrays; the compiled loop takes ``as_tuple()``. (This layout was chosen while chasing a heap
+corruption in the 200 instantiate-step-free cycles of tests/test_fmu_lifecycle.py that looked
+tied to a NamedTuple on the slave; its cause was pythonfmu's binary releasing its static PyState
+twice at process exit (orchestrator.fmi, _PYTHONFMU_LIBRARIES), so a NamedTuple held by the slave
+would probably do as well; it has not been retried.)
 """
 from __future__ import annotations
 
