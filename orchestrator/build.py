@@ -88,17 +88,23 @@ def entry_source(unit: UnitBuild) -> bytes:
     namespace's reference count stays constant over 200 instances, where without it the second
     instance fails)."""
     stem = unit.script.stem
-    module = importlib.import_module(unit.slave_module)
-    classes = [name for name, obj in vars(module).items()
-               if isinstance(obj, type) and issubclass(obj, pythonfmu.Fmi2Slave) and obj is not pythonfmu.Fmi2Slave
-               and obj.__module__ == module.__name__]
-    if len(classes) != 1:
-        raise BuildError(f"{unit.slave_module}: expected one Fmi2Slave class, found {classes}")
-    return (f'"""Entry module of the {unit.name} FMU for pythonfmu: the slave class is {classes[0]} of '
+    name, _ = slave_class(unit.slave_module)
+    return (f'"""Entry module of the {unit.name} FMU for pythonfmu: the slave class is {name} of '
             f'{stem}.py (orchestrator.build.entry_source says why this module is so small)."""\n'
             "import ctypes\n\n"
             "ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))  # pythonfmu releases one per execution\n"
-            f"from {stem} import {classes[0]}  # noqa: E402,F401\n").encode()
+            f"from {stem} import {name}  # noqa: E402,F401\n").encode()
+
+
+def slave_class(module_name: str) -> tuple[str, type]:
+    """(its name in the module, the class) of the one pythonfmu slave class of the module
+    ``module_name``; a BuildError if it has none or several."""
+    module = importlib.import_module(module_name)
+    classes = [(name, obj) for name, obj in vars(module).items()
+               if isinstance(obj, type) and issubclass(obj, pythonfmu.Fmi2Slave) and obj is not pythonfmu.Fmi2Slave]
+    if len(classes) != 1:
+        raise BuildError(f"{module_name}: expected one Fmi2Slave class, found {[c for _, c in classes]}")
+    return classes[0]
 
 
 def _common_sources() -> tuple[Path, ...]:
@@ -335,14 +341,8 @@ def content_problem(fmu_path: Path | str, unit: UnitBuild | None = None) -> str 
 
 def _slave_table(unit: UnitBuild, resources: Path):
     """Instantiate the slave class as pythonfmu does at build time, and return its variable table."""
-    module = importlib.import_module(unit.slave_module)
-    from pythonfmu import Fmi2Slave
-
-    classes = [obj for obj in vars(module).values()
-               if isinstance(obj, type) and issubclass(obj, Fmi2Slave) and obj is not Fmi2Slave]
-    if len(classes) != 1:
-        raise RuntimeError(f"{unit.slave_module}: expected one Fmi2Slave class, found {classes}")
-    instance = classes[0](instance_name="build", resources=str(resources))
+    _, cls = slave_class(unit.slave_module)
+    instance = cls(instance_name="build", resources=str(resources))
     return instance.table
 
 

@@ -9,7 +9,6 @@ so that both paths run exactly the same code and design.
 """
 from __future__ import annotations
 
-import importlib
 import json
 import shutil
 import tempfile
@@ -20,6 +19,7 @@ from typing import Iterable
 
 import numpy as np
 
+from orchestrator import build
 from orchestrator.build import BUILD_INFO
 from orchestrator.fmi import FmuError, Refs
 
@@ -44,11 +44,7 @@ def slave_class(fmu_path: Path | str) -> type:
     """The installed slave class that the FMU's build record names (its module's slave class)."""
     with zipfile.ZipFile(fmu_path) as zf:
         info = json.loads(zf.read(BUILD_INFO))
-    module = importlib.import_module(info["slave_module"])
-    from pythonfmu import Fmi2Slave
-
-    return next(obj for obj in vars(module).values()
-                if isinstance(obj, type) and issubclass(obj, Fmi2Slave) and obj is not Fmi2Slave)
+    return build.slave_class(info["slave_module"])[1]
 
 
 class InProcessUnit:

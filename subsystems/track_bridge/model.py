@@ -97,9 +97,9 @@ class TrackBridgeModel:
 #: modal analyses already done in this process, keyed by (bridge parameters, cut-off): the
 #: build and every FMU instance of the same design share one (the parameters are frozen, hashable)
 _MODAL_CACHE: dict[tuple, tuple] = {}
+_MODAL_CACHE_SIZE = 6
 #: (hash of the modes, damping and monitor rows, span) -> what TrackBridgeModel.span_frequencies found
 _SPAN_FREQUENCIES: dict[tuple[str, int], fem.SpanFrequencies] = {}
-_MODAL_CACHE_SIZE = 6
 
 
 @dataclass(frozen=True)
